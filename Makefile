@@ -1,0 +1,54 @@
+# transition-study — the two commands are `make run` and `make test`.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-stamp
+HOST ?= 127.0.0.1
+PORT ?= 8000
+
+.PHONY: run test check fmt e2e bench migrate demo clean install system-deps
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+# Debian's chromium drives the browser tests (Playwright cannot download its own browser here).
+system-deps:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  echo "installing Debian's chromium for the browser tests"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium fonts-dejavu-core >/dev/null; }
+
+## the study server with a ready demo study (SQLite in var/, generated motion)
+run: $(STAMP)
+	$(VENV)/bin/transition-study run --host $(HOST) --port $(PORT)
+
+## the whole default test suite (unit, api, browser, mocap, PostgreSQL where its binaries exist)
+test: $(STAMP) system-deps
+	$(PY) -m pytest -q
+
+check: $(STAMP)
+	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" sh scripts/check
+
+fmt: $(STAMP)
+	$(VENV)/bin/ruff format stimuli analysis app tests benchmarks migrations
+	$(VENV)/bin/ruff check --fix stimuli analysis app tests benchmarks
+
+e2e: $(STAMP) system-deps
+	$(PY) -m pytest -q -m browser
+
+bench: $(STAMP)
+	$(PY) benchmarks/bench_cost_matrix.py
+
+migrate: $(STAMP)
+	$(VENV)/bin/alembic revision --autogenerate -m "$(m)"
+
+demo: $(STAMP)
+	$(VENV)/bin/transition-study demo
+
+clean:
+	rm -rf var out test-artifacts .pytest_cache .mypy_cache .ruff_cache htmlcov .coverage
