@@ -1,0 +1,287 @@
+"""The SPEC §6 ``responses`` table: columns, types, allowed values, and its validation.
+
+One row per answered item. Per-sequence ratings have ``item_kind == "rating"``, a ``position``
+(1 or 2) and a ``cost_function`` (``original``/``optimized``); direct comparisons
+(``looks_better``, ``more_natural``) have ``item_kind == "comparison"``, empty ``position``,
+``stimulus_id`` and ``cost_function``, and ``rating`` coded *optimized relative to original*.
+CSV empties arrive as NaN; both NaN and ``""`` count as empty.
+"""
+
+from __future__ import annotations
+
+import json
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis.errors import SchemaError
+
+__all__ = [
+    "COLUMNS",
+    "COST_FUNCTIONS",
+    "ITEM_KINDS",
+    "ORDERS",
+    "ORDER_OF_GROUP",
+    "load_responses",
+    "validate_responses",
+]
+
+COLUMNS: tuple[str, ...] = (
+    "study_id",
+    "participant_id",
+    "group",
+    "order",
+    "position",
+    "stimulus_id",
+    "cost_function",
+    "item_id",
+    "item_kind",
+    "rating",
+    "rating_raw",
+    "rt_ms",
+    "answered_at",
+)
+"""The responses columns, in SPEC §6 order."""
+
+ORDERS: tuple[str, str] = ("original_first", "optimized_first")
+ORDER_OF_GROUP: dict[int, str] = {1: "original_first", 2: "optimized_first"}
+COST_FUNCTIONS: tuple[str, str] = ("original", "optimized")
+ITEM_KINDS: tuple[str, str] = ("rating", "comparison")
+RATING_MIN, RATING_MAX = 0, 4
+_STRING_COLUMNS = ("study_id", "participant_id", "order", "stimulus_id", "cost_function")
+_STRING_COLUMNS_2 = ("item_id", "item_kind", "answered_at")
+
+
+def _show(values: object, limit: int = 8) -> str:
+    vals = sorted({str(v) for v in np.asarray(values, dtype=object).ravel()})
+    more = f" (+{len(vals) - limit} more)" if len(vals) > limit else ""
+    return repr(vals[:limit]) + more
+
+
+def _empty(s: pd.Series) -> pd.Series:
+    return s.isna() | (s.astype(str).str.strip() == "")
+
+
+def _text(s: pd.Series) -> pd.Series:
+    out = s.astype(object).where(~_empty(s), "")
+    return out.map(lambda v: str(v).strip()).astype(object)
+
+
+def _integers(df: pd.DataFrame, col: str, *, allow_empty: bool) -> pd.Series:
+    raw = df[col]
+    empty = _empty(raw)
+    if empty.any() and not allow_empty:
+        rows = list(df.index[empty][:10])
+        raise SchemaError(f"column {col!r} has missing values in rows {rows}; expected integers")
+    num = pd.to_numeric(raw.where(~empty), errors="coerce")
+    bad = ~empty & (num.isna() | (num != np.round(num)))
+    if bad.any():
+        raise SchemaError(f"column {col!r} has non-integer values: {_show(raw[bad])}")
+    return num.astype("Int64")
+
+
+def _check_allowed(df: pd.DataFrame, col: str, s: pd.Series, allowed: tuple[object, ...]) -> None:
+    bad = ~s.isin(allowed)
+    if bad.any():
+        raise SchemaError(
+            f"column {col!r} has values {_show(df.loc[bad, col])}; allowed: {list(allowed)}"
+        )
+
+
+def validate_responses(df: pd.DataFrame, *, require_complete: bool = True) -> pd.DataFrame:
+    """Check a responses table against SPEC §6 and return a normalised copy.
+
+    Parameters
+    ----------
+    df : DataFrame
+        The exported ``responses`` table (CSV empties as NaN or ``""``).
+    require_complete : bool
+        Require every participant with per-sequence ratings to have rated each rating item
+        under both cost functions (the within-subject design). Default True.
+
+    Returns
+    -------
+    DataFrame
+        Same rows and columns; ``group``, ``rating``, ``rating_raw``, ``rt_ms`` as ``int64``,
+        ``position`` as nullable ``Int64``, text columns as ``object`` with ``""`` for empty.
+
+    Raises
+    ------
+    SchemaError
+        Missing or unknown columns; values outside their allowed sets (e.g. a rating of 5);
+        inconsistent group/order/position/cost_function; duplicate answers; more than one
+        ``study_id``; an order group without participants; (with ``require_complete``) a
+        participant with only one rating for a rating item.
+    """
+    if not isinstance(df, pd.DataFrame):
+        raise SchemaError(f"responses must be a pandas DataFrame, got {type(df).__name__}")
+    missing = [c for c in COLUMNS if c not in df.columns]
+    if missing:
+        raise SchemaError(
+            f"responses table is missing column(s) {missing}; expected exactly the SPEC §6 "
+            f"columns {list(COLUMNS)}"
+        )
+    extra = [str(c) for c in df.columns if c not in COLUMNS]
+    if extra:
+        raise SchemaError(
+            f"responses table has unknown column(s) {extra}; expected exactly the SPEC §6 "
+            f"columns {list(COLUMNS)}"
+        )
+    if len(df) == 0:
+        raise SchemaError("responses table has no rows")
+
+    out = pd.DataFrame(index=df.index)
+    for col in (*_STRING_COLUMNS, *_STRING_COLUMNS_2):
+        out[col] = _text(df[col])
+    for col in ("study_id", "participant_id", "item_id", "item_kind", "order", "answered_at"):
+        blank = out[col] == ""
+        if blank.any():
+            rows = list(df.index[blank][:10])
+            raise SchemaError(f"column {col!r} is empty in rows {rows}; a value is required")
+    for col in ("group", "rating", "rating_raw", "rt_ms"):
+        out[col] = _integers(df, col, allow_empty=False).astype(np.int64)
+    out["position"] = _integers(df, "position", allow_empty=True)
+
+    for col in ("rating", "rating_raw"):
+        bad = (out[col] < RATING_MIN) | (out[col] > RATING_MAX)
+        if bad.any():
+            vals = sorted(set(out.loc[bad, col].tolist()))
+            raise SchemaError(
+                f"column {col!r} has values outside {RATING_MIN}..{RATING_MAX}: {vals}"
+            )
+    if (out["rt_ms"] < 0).any():
+        raise SchemaError(
+            f"column 'rt_ms' has negative values: {sorted(set(out.loc[out.rt_ms < 0, 'rt_ms']))}"
+        )
+    _check_allowed(df, "group", out["group"], tuple(ORDER_OF_GROUP))
+    _check_allowed(df, "order", out["order"], ORDERS)
+    _check_allowed(df, "item_kind", out["item_kind"], ITEM_KINDS)
+    wrong = out["order"] != out["group"].map(ORDER_OF_GROUP)
+    if wrong.any():
+        pairs = sorted({(int(g), str(o)) for g, o in out.loc[wrong, ["group", "order"]].to_numpy()})
+        raise SchemaError(
+            f"columns 'group' and 'order' disagree: {pairs}; expected group 1 = "
+            "'original_first', group 2 = 'optimized_first'"
+        )
+    ts = pd.to_datetime(out["answered_at"], utc=True, errors="coerce", format="ISO8601")
+    if ts.isna().any():
+        raise SchemaError(
+            f"column 'answered_at' has values that are not ISO 8601 timestamps: "
+            f"{_show(out.loc[ts.isna(), 'answered_at'])}"
+        )
+
+    studies = out["study_id"].unique()
+    if len(studies) > 1:
+        raise SchemaError(
+            f"responses contain several study_id values {_show(studies)}; "
+            "analyse one study at a time"
+        )
+    per_part = out.groupby("participant_id")["order"].nunique()
+    if (per_part > 1).any():
+        raise SchemaError(
+            f"participant(s) {list(per_part.index[per_part > 1][:5])} appear in both order "
+            "groups; each participant belongs to one group"
+        )
+
+    is_rating = out["item_kind"] == "rating"
+    rating = out[is_rating]
+    comp = out[~is_rating]
+    _check_allowed(df[is_rating], "cost_function", rating["cost_function"], COST_FUNCTIONS)
+    pos_bad = rating["position"].isna() | ~rating["position"].isin([1, 2])
+    if pos_bad.any():
+        raise SchemaError(
+            f"column 'position' has values {_show(df.loc[rating.index[pos_bad], 'position'])} "
+            "on rating rows; expected 1 or 2"
+        )
+    first = rating["order"].map({"original_first": "original", "optimized_first": "optimized"})
+    expected = first.where(
+        rating["position"] == 1, first.map({"original": "optimized", "optimized": "original"})
+    )
+    mismatch = rating["cost_function"] != expected
+    if mismatch.any():
+        bad_rows = rating.loc[mismatch, ["participant_id", "order", "position", "cost_function"]]
+        example = bad_rows.iloc[0].to_dict()
+        raise SchemaError(
+            f"{int(mismatch.sum())} rating row(s) whose cost_function does not follow from order "
+            f"and position, e.g. {example}; original_first shows 'original' at position 1"
+        )
+    for col in ("position", "cost_function", "stimulus_id"):
+        filled = ~comp[col].isna() & (comp[col].astype(str) != "")
+        if filled.any():
+            raise SchemaError(
+                f"column {col!r} must be empty on comparison rows, found "
+                f"{_show(comp.loc[filled, col])}"
+            )
+
+    keys = ["participant_id", "item_id", "cost_function"]
+    dup = out.duplicated(keys, keep=False)
+    if dup.any():
+        ex = out.loc[dup, keys].iloc[0].to_dict()
+        raise SchemaError(
+            f"{int(dup.sum())} duplicate answers (same participant, item and cost_function), "
+            f"e.g. {ex}; expected one row per answered item"
+        )
+    kinds = out.groupby("item_id")["item_kind"].nunique()
+    if (kinds > 1).any():
+        raise SchemaError(
+            f"item(s) {list(kinds.index[kinds > 1])} appear both as 'rating' and 'comparison'"
+        )
+
+    groups = out.groupby("order")["participant_id"].nunique().reindex(list(ORDERS), fill_value=0)
+    empty_groups = [str(o) for o, n in groups.items() if n == 0]
+    if empty_groups:
+        raise SchemaError(
+            f"order group(s) {empty_groups} have no participants; the design needs both "
+            f"order groups {list(ORDERS)}"
+        )
+    if require_complete and len(rating):
+        n_cf = rating.groupby(["participant_id", "item_id"])["cost_function"].nunique()
+        one = n_cf[n_cf < 2]
+        if len(one):
+            (pid, item) = one.index[0]
+            have = rating.loc[
+                (rating.participant_id == pid) & (rating.item_id == item), "cost_function"
+            ].tolist()
+            raise SchemaError(
+                f"{len(one)} participant/item pair(s) with only one rating, e.g. participant "
+                f"{pid!r} item {item!r} rated only under {have}; the within-subject design needs "
+                "both 'original' and 'optimized' (drop incomplete participants first, or pass "
+                "require_complete=False)"
+            )
+    return out[list(COLUMNS)].copy()
+
+
+def load_responses(path: str | PathLike[str], *, require_complete: bool = True) -> pd.DataFrame:
+    """Read an exported responses table (``.csv`` or ``.json`` records) and validate it.
+
+    Parameters
+    ----------
+    path : path-like
+        UTF-8 CSV with a header row, or a JSON array of records with the same fields.
+    require_complete : bool
+        Passed to :func:`validate_responses`.
+
+    Returns
+    -------
+    DataFrame
+        The validated, normalised table.
+
+    Raises
+    ------
+    SchemaError
+        If the file cannot be parsed or the table does not follow SPEC §6.
+    """
+    p = Path(path)
+    try:
+        if p.suffix.lower() == ".json":
+            records = json.loads(p.read_text(encoding="utf-8"))
+            if isinstance(records, dict) and "responses" in records:
+                records = records["responses"]
+            df = pd.DataFrame.from_records(records)
+        else:
+            df = pd.read_csv(p, dtype=str, keep_default_na=True, encoding="utf-8")
+    except (OSError, ValueError, UnicodeDecodeError) as exc:
+        raise SchemaError(f"cannot read responses file {str(p)!r}: {exc}") from exc
+    return validate_responses(df, require_complete=require_complete)
