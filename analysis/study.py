@@ -1,0 +1,440 @@
+"""The study's analyses: the paper's 2 × 2 between-subjects ANOVA and the correct mixed ANOVA.
+
+Wang & Bodenheimer (2003) analysed each per-sequence rating item with a "2 × 2 between-subjects
+ANOVA, cost function × presentation order". Each participant rated *both* sequences, so that
+analysis treats two ratings of the same person as independent observations (52 ratings of 26
+people, error df 48). :func:`paper_anova` reproduces it, labelled as such. The design is really
+mixed — cost function within participants, order between — which :func:`mixed_anova` analyses.
+:func:`analyze` runs everything the report shows.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from analysis.anova import anova
+from analysis.descriptives import Descriptives, descriptives, item_long, item_wide, rating_items
+from analysis.diagnostics import Diagnostics, diagnostics
+from analysis.effects import paired_effect, partial_eta_squared_ci
+from analysis.errors import AnalysisError
+from analysis.multiplicity import holm
+from analysis.nonparametric import (
+    art_anova,
+    brunner_munzel,
+    mann_whitney,
+    sign_flip_test,
+    wilcoxon_signed_rank,
+)
+from analysis.power import sensitivity_table
+from analysis.schema import ORDERS, validate_responses
+
+__all__ = [
+    "PAPER_PUBLISHED",
+    "ItemAnova",
+    "StudyAnalysis",
+    "analyze",
+    "between_anova",
+    "mixed_anova",
+    "paper_anova",
+    "paper_f_check",
+]
+
+PAPER_PUBLISHED: dict[str, dict[str, float | str]] = {
+    "realistic": {"F": 6.39, "MS": 6.94, "p": "< 0.01", "participants": 26},
+    "looks_better": {"mean": 2.73, "sd": 1.00},
+    "more_natural": {"mean": 2.69, "sd": 0.84},
+}
+"""Numbers printed in Wang & Bodenheimer (2003), §4.2 and Table 2."""
+
+PAPER_LABEL = (
+    "Paper's analysis (Wang & Bodenheimer 2003): 2 × 2 between-subjects ANOVA, cost function × "
+    "order, each rating treated as an independent observation (ignores that every participant "
+    "rated both sequences)"
+)
+MIXED_LABEL = (
+    "Mixed-design ANOVA: cost function within participants, presentation order between "
+    "participants (the correct analysis of this design)"
+)
+
+
+@dataclass(frozen=True, slots=True)
+class ItemAnova:
+    """An ANOVA of one rating item.
+
+    Attributes
+    ----------
+    item : rating item id
+    analysis : ``"mixed"`` or ``"paper"``
+    label : what the analysis is, in words
+    table : :func:`analysis.anova` output (columns source, ss, df1, df2, ms, F, p, np2, ...)
+        plus ``np2_low, np2_high`` (90% CI by noncentral-F inversion)
+    n_participants, n_observations : counts
+    n_per_order : participants per order group
+    ss_type : sums-of-squares type
+    """
+
+    item: str
+    analysis: Literal["mixed", "paper"]
+    label: str
+    table: pd.DataFrame
+    n_participants: int
+    n_observations: int
+    n_per_order: dict[str, int]
+    ss_type: int
+
+    def effect(self, source: str) -> pd.Series:
+        """The table row of one source (e.g. ``"cost_function"``)."""
+        rows = self.table[self.table["source"] == source]
+        if rows.empty:
+            raise AnalysisError(
+                f"no source {source!r} in this table; have {self.table['source'].tolist()}"
+            )
+        return rows.iloc[0]
+
+    def summary(self) -> str:
+        """A plain-text table with its heading."""
+        groups = ", ".join(f"{k} {v}" for k, v in self.n_per_order.items())
+        head = (
+            f"{self.label}\nitem {self.item!r}: {self.n_participants} participants ({groups}), "
+            f"{self.n_observations} ratings, Type {self.ss_type} sums of squares"
+        )
+        body = self.table.to_string(index=False, float_format=lambda x: f"{x:.4g}", na_rep="")
+        return f"{head}\n{body}"
+
+    def to_html(self) -> str:
+        """An HTML table with its caption."""
+        return self.table.to_html(
+            index=False, float_format=lambda x: f"{x:.4g}", na_rep="", classes="anova"
+        )
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready content."""
+        return {
+            "item": self.item,
+            "analysis": self.analysis,
+            "label": self.label,
+            "n_participants": self.n_participants,
+            "n_observations": self.n_observations,
+            "n_per_order": dict(self.n_per_order),
+            "ss_type": self.ss_type,
+            "table": self.table.to_dict(orient="records"),
+        }
+
+    def __str__(self) -> str:
+        return self.summary()
+
+
+def _with_ci(table: pd.DataFrame) -> pd.DataFrame:
+    lo, hi = [], []
+    for _, row in table.iterrows():
+        if np.isfinite(row["F"]):
+            a, b = partial_eta_squared_ci(float(row["F"]), float(row["df1"]), float(row["df2"]))
+        else:
+            a, b = np.nan, np.nan
+        lo.append(a)
+        hi.append(b)
+    out = table.copy()
+    out["np2_low"] = lo
+    out["np2_high"] = hi
+    return out
+
+
+def _counts(long: pd.DataFrame) -> dict[str, int]:
+    per = long.groupby("order")["participant_id"].nunique()
+    return {o: int(per.get(o, 0)) for o in ORDERS}
+
+
+def paper_anova(responses: pd.DataFrame, item: str, *, ss_type: int = 3) -> ItemAnova:
+    """The paper's 2 × 2 between-subjects ANOVA of one rating item (ratings as independent).
+
+    Parameters
+    ----------
+    responses : DataFrame
+        A validated responses table.
+    item : str
+        Rating item id (e.g. ``"realistic"``).
+    ss_type : {2, 3}
+
+    Returns
+    -------
+    ItemAnova
+        Sources ``cost_function``, ``order``, ``cost_function:order``, ``Residual``.
+    """
+    long = item_long(responses, item)
+    table = anova(long, "rating", between=["cost_function", "order"], ss_type=ss_type)
+    return ItemAnova(
+        item=item,
+        analysis="paper",
+        label=PAPER_LABEL,
+        table=_with_ci(table),
+        n_participants=int(long["participant_id"].nunique()),
+        n_observations=len(long),
+        n_per_order=_counts(long),
+        ss_type=ss_type,
+    )
+
+
+between_anova = paper_anova
+
+
+def mixed_anova(responses: pd.DataFrame, item: str, *, ss_type: int = 3) -> ItemAnova:
+    """Mixed ANOVA of one rating item: cost function within, order between.
+
+    Parameters
+    ----------
+    responses : DataFrame
+        A validated responses table (complete participants).
+    item : str
+        Rating item id.
+    ss_type : {2, 3}
+
+    Returns
+    -------
+    ItemAnova
+        Sources ``order``, ``cost_function``, ``order:cost_function``, residual rows.
+    """
+    long = item_long(responses, item)
+    table = anova(
+        long,
+        "rating",
+        between="order",
+        within="cost_function",
+        subject="participant_id",
+        ss_type=ss_type,
+    )
+    return ItemAnova(
+        item=item,
+        analysis="mixed",
+        label=MIXED_LABEL,
+        table=_with_ci(table),
+        n_participants=int(long["participant_id"].nunique()),
+        n_observations=len(long),
+        n_per_order=_counts(long),
+        ss_type=ss_type,
+    )
+
+
+def paper_f_check(
+    f_value: float = 6.39, df2_values: Sequence[int] = (22, 48), df1: int = 1
+) -> pd.DataFrame:
+    """Exact p of the paper's published F for plausible error df.
+
+    With 26 participants, 22 = 26 - 4 (one rating per participant per cell) and 48 = 52 - 4
+    (both ratings of each participant as independent observations, the paper's design).
+    """
+    rows = [
+        {"F": f_value, "df1": df1, "df2": d, "p": float(stats.f.sf(f_value, df1, d))}
+        for d in df2_values
+    ]
+    return pd.DataFrame(rows)
+
+
+@dataclass(frozen=True, slots=True)
+class StudyAnalysis:
+    """Everything the report shows for one study (see :func:`analyze`)."""
+
+    study_id: str
+    items: tuple[str, ...]
+    primary: str
+    n_per_order: dict[str, int]
+    descriptives: Descriptives
+    mixed: dict[str, ItemAnova]
+    paper: dict[str, ItemAnova]
+    effects: pd.DataFrame
+    nonparametric: pd.DataFrame
+    art: dict[str, pd.DataFrame]
+    diagnostics: dict[str, Diagnostics]
+    sensitivity: pd.DataFrame
+    multiplicity: pd.DataFrame
+    paper_check: pd.DataFrame
+    excluded: tuple[str, ...] = ()
+    wide: dict[str, pd.DataFrame] = field(default_factory=dict)
+
+    @property
+    def n_participants(self) -> int:
+        """Participants in the analysis."""
+        return sum(self.n_per_order.values())
+
+    def summary(self) -> str:
+        """Plain-text main tables: design, Table 2, mixed and paper ANOVA of the primary item."""
+        groups = ", ".join(f"{k}: {v}" for k, v in self.n_per_order.items())
+        chk = "; ".join(
+            f"df2 = {d:.0f}: p = {p:.4f}"
+            for d, p in zip(self.paper_check["df2"], self.paper_check["p"], strict=True)
+        )
+        lines = [
+            f"Study {self.study_id!r}: {self.n_participants} participants ({groups}).",
+            "Design: cost function (original vs optimized) within participants, presentation "
+            "order between participants; ratings 0..4.",
+            "",
+            "Direct comparisons (Table 2; optimized vs original, 0..4, midpoint 2):",
+            self.descriptives.comparisons.to_string(index=False, float_format=lambda x: f"{x:.3g}"),
+            "Paper: looks better 2.73 (1.00), more natural 2.69 (0.84).",
+            "",
+            self.mixed[self.primary].summary(),
+            "",
+            self.paper[self.primary].summary(),
+            "Paper (realistic): F = 6.39, MS = 6.94, p < 0.01. "
+            f"F = 6.39 on 1 df gives {chk}, i.e. not < 0.01.",
+            "",
+            "Holm-adjusted p-values over items (mixed ANOVA):",
+            self.multiplicity.to_string(index=False, float_format=lambda x: f"{x:.4g}"),
+        ]
+        return "\n".join(lines)
+
+    def __str__(self) -> str:
+        return self.summary()
+
+
+def _effects_rows(item: str, wide: pd.DataFrame, mixed: ItemAnova) -> list[dict[str, object]]:
+    pe = paired_effect(wide["optimized"], wide["original"])
+    rows: list[dict[str, object]] = [
+        {
+            "item_id": item,
+            "effect": "cost_function (optimized - original)",
+            "estimate": pe.mean_diff,
+            "ci_low": pe.ci_low,
+            "ci_high": pe.ci_high,
+            "standardised": pe.d_z,
+            "std_low": pe.d_z_low,
+            "std_high": pe.d_z_high,
+            "metric": "mean difference (rating points); d_z with 95% CI",
+        }
+    ]
+    for source in ("order", "cost_function", "order:cost_function"):
+        r = mixed.effect(source)
+        rows.append(
+            {
+                "item_id": item,
+                "effect": f"{source} (mixed ANOVA)",
+                "estimate": float(r["np2"]),
+                "ci_low": float(r["np2_low"]),
+                "ci_high": float(r["np2_high"]),
+                "standardised": float(r["ng2"]),
+                "std_low": np.nan,
+                "std_high": np.nan,
+                "metric": "partial eta² with 90% CI; generalised eta²",
+            }
+        )
+    return rows
+
+
+def _nonparam_rows(item: str, wide: pd.DataFrame, seed: int) -> list[dict[str, object]]:
+    g1 = wide.loc[wide.order == ORDERS[0]]
+    g2 = wide.loc[wide.order == ORDERS[1]]
+    tests = [
+        ("cost_function: d = optimized - original vs 0", sign_flip_test(wide["d"], seed=seed)),
+        ("cost_function: d vs 0", wilcoxon_signed_rank(wide["d"])),
+        ("interaction: d between orders", mann_whitney(g1["d"], g2["d"])),
+        ("interaction: d between orders", brunner_munzel(g1["d"], g2["d"])),
+        ("order: participant means between orders", mann_whitney(g1["mean"], g2["mean"])),
+    ]
+    return [{"item_id": item, "comparison": c, **t.to_dict()} for c, t in tests]
+
+
+def analyze(
+    responses: pd.DataFrame,
+    *,
+    items: Sequence[str] | None = None,
+    primary: str | None = None,
+    ss_type: int = 3,
+    seed: int = 0,
+    drop_incomplete: bool = False,
+) -> StudyAnalysis:
+    """Run every analysis of the report on a responses table.
+
+    Parameters
+    ----------
+    responses : DataFrame
+        SPEC §6 responses (validated here).
+    items : sequence of str, optional
+        Rating items to analyse (default: all rating items).
+    primary : str, optional
+        The headline item (default ``"realistic"`` if present, else the first item).
+    ss_type : {2, 3}
+    seed : int
+        Seed for any Monte Carlo permutation test.
+    drop_incomplete : bool
+        Drop participants who lack a rating under either cost function for any analysed item
+        (listed in ``StudyAnalysis.excluded``) instead of raising.
+
+    Returns
+    -------
+    StudyAnalysis
+
+    Raises
+    ------
+    AnalysisError
+        Invalid responses, unknown items, or a primary item not among ``items``.
+    """
+    data = validate_responses(responses, require_complete=not drop_incomplete)
+    available = rating_items(data)
+    chosen = list(items) if items else available
+    unknown = [i for i in chosen if i not in available]
+    if unknown:
+        raise AnalysisError(f"unknown rating item(s) {unknown}; the responses have {available}")
+    if not chosen:
+        raise AnalysisError("the responses contain no rating items to analyse")
+    if primary is None:
+        primary = "realistic" if "realistic" in chosen else chosen[0]
+    if primary not in chosen:
+        raise AnalysisError(f"primary item {primary!r} is not among the analysed items {chosen}")
+
+    excluded: list[str] = []
+    if drop_incomplete:
+        rated = data[(data.item_kind == "rating") & data.item_id.isin(chosen)]
+        n_cf = rated.groupby("participant_id")[["item_id", "cost_function"]].apply(
+            lambda g: len(g.drop_duplicates())
+        )
+        keep = set(n_cf.index[n_cf == 2 * len(chosen)])
+        excluded = sorted(set(data["participant_id"]) - keep)
+        data = validate_responses(data[data.participant_id.isin(keep)])
+    per = data.groupby("order")["participant_id"].nunique()
+    n_per_order = {o: int(per.get(o, 0)) for o in ORDERS}
+    mixed = {i: mixed_anova(data, i, ss_type=ss_type) for i in chosen}
+    paper = {i: paper_anova(data, i, ss_type=ss_type) for i in chosen}
+    wide = {i: item_wide(data, i) for i in chosen}
+    effects: list[dict[str, object]] = []
+    nonpar: list[dict[str, object]] = []
+    for i in chosen:
+        effects += _effects_rows(i, wide[i], mixed[i])
+        nonpar += _nonparam_rows(i, wide[i], seed)
+    art = {
+        i: art_anova(
+            item_long(data, i),
+            "rating",
+            between="order",
+            within="cost_function",
+            subject="participant_id",
+        )
+        for i in chosen
+    }
+    mult = []
+    for source in ("cost_function", "order", "order:cost_function"):
+        ps = [float(mixed[i].effect(source)["p"]) for i in chosen]
+        for i, p, ph in zip(chosen, ps, holm(ps), strict=True):
+            mult.append({"source": source, "item_id": i, "p": p, "p_holm": float(ph)})
+    return StudyAnalysis(
+        study_id=str(data["study_id"].iloc[0]),
+        items=tuple(chosen),
+        primary=primary,
+        n_per_order=n_per_order,
+        descriptives=descriptives(data, chosen),
+        mixed=mixed,
+        paper=paper,
+        effects=pd.DataFrame(effects),
+        nonparametric=pd.DataFrame(nonpar),
+        art=art,
+        diagnostics={i: diagnostics(data, i) for i in chosen},
+        sensitivity=sensitivity_table(min(n_per_order.values())),
+        multiplicity=pd.DataFrame(mult),
+        paper_check=paper_f_check(),
+        excluded=tuple(excluded),
+        wide=wide,
+    )
