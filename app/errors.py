@@ -1,0 +1,192 @@
+"""Domain errors and the one set of handlers: RFC 9457 problem+json for ``/api/*``, a friendly
+HTML page (stable error code + the study's contact line) for participant pages."""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import HTMLResponse, JSONResponse, Response
+from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+logger = logging.getLogger(__name__)
+PROBLEM_JSON = "application/problem+json"
+
+
+class AppError(Exception):
+    """An error a participant or client can be told about; ``slug`` names it stably."""
+
+    status: int = 400
+    title: str = "Bad request"
+    slug: str = "bad-request"
+
+    def __init__(
+        self,
+        detail: str,
+        *,
+        errors: list[dict[str, Any]] | None = None,
+        slug: str | None = None,
+        title: str | None = None,
+    ) -> None:
+        super().__init__(detail)
+        self.detail = detail
+        self.errors = errors or []
+        if slug is not None:
+            self.slug = slug
+        if title is not None:
+            self.title = title
+
+
+class NotFoundError(AppError):
+    status, title, slug = 404, "Not found", "not-found"
+
+
+class ForbiddenError(AppError):
+    status, title, slug = 403, "Forbidden", "forbidden"
+
+
+class ConflictError(AppError):
+    status, title, slug = 409, "Conflict", "conflict"
+
+
+class InvalidResponseError(AppError):
+    status, title, slug = 422, "Invalid input", "invalid-response"
+
+
+class PayloadTooLargeError(AppError):
+    status, title, slug = 413, "Request too large", "payload-too-large"
+
+
+def _is_api(request: Request) -> bool:
+    return request.url.path.startswith("/api/")
+
+
+def _problem(
+    request: Request, status: int, title: str, slug: str, detail: str, errors: list[dict[str, Any]]
+) -> Response:
+    if _is_api(request):
+        body: dict[str, Any] = {
+            "type": f"/problems/{slug}",
+            "title": title,
+            "status": status,
+            "detail": detail,
+            "instance": request.url.path,
+        }
+        if errors:
+            body["errors"] = errors
+        return JSONResponse(body, status_code=status, media_type=PROBLEM_JSON)
+    contact = request.app.state.contact_for(request)
+    html = request.app.state.templates.get_template("errors/error.html").render(
+        request=request,
+        status=status,
+        title=title,
+        code=slug.upper().replace("-", "_"),
+        detail=detail,
+        contact=contact,
+    )
+    return HTMLResponse(html, status_code=status)
+
+
+async def _app_error(request: Request, exc: Exception) -> Response:
+    assert isinstance(exc, AppError)
+    return _problem(request, exc.status, exc.title, exc.slug, exc.detail, exc.errors)
+
+
+async def _validation_error(request: Request, exc: Exception) -> Response:
+    assert isinstance(exc, RequestValidationError)
+    errors = [
+        {
+            "field": ".".join(str(p) for p in err.get("loc", ()) if p != "body"),
+            "message": err.get("msg", ""),
+            "given": err.get("input") if _jsonable(err.get("input")) else repr(err.get("input")),
+        }
+        for err in exc.errors()
+    ]
+    detail = "; ".join(f"{e['field'] or 'body'}: {e['message']}" for e in errors)
+    return _problem(request, 422, "Invalid input", "invalid-response", detail, errors)
+
+
+def _jsonable(value: Any) -> bool:
+    return value is None or isinstance(value, str | int | float | bool)
+
+
+async def _http_error(request: Request, exc: Exception) -> Response:
+    assert isinstance(exc, StarletteHTTPException)
+    slugs = {404: "not-found", 405: "method-not-allowed", 403: "forbidden"}
+    slug = slugs.get(exc.status_code, f"http-{exc.status_code}")
+    title = str(exc.detail) if exc.detail else "Error"
+    detail = {
+        404: f"There is no page at {request.url.path}.",
+        405: f"{request.method} is not allowed on {request.url.path}.",
+    }.get(exc.status_code, title)
+    response = _problem(request, exc.status_code, title, slug, detail, [])
+    if exc.headers:
+        response.headers.update(exc.headers)
+    return response
+
+
+async def _unexpected_error(request: Request, exc: Exception) -> Response:
+    logger.exception("unhandled error on %s %s", request.method, request.url.path, exc_info=exc)
+    return _problem(
+        request,
+        500,
+        "Internal error",
+        "internal-error",
+        "Something went wrong on our side. Nothing was saved from this request.",
+        [],
+    )
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    """Register the one set of handlers on ``app``."""
+    app.add_exception_handler(AppError, _app_error)
+    app.add_exception_handler(RequestValidationError, _validation_error)
+    app.add_exception_handler(StarletteHTTPException, _http_error)
+    app.add_exception_handler(Exception, _unexpected_error)
+
+
+class BodySizeLimit:
+    """Refuse request bodies larger than ``max_bytes`` (declared or streamed) with 413."""
+
+    def __init__(self, app: ASGIApp, max_bytes: int) -> None:
+        self.app = app
+        self.max_bytes = max_bytes
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        limit = self.max_bytes
+        for name, value in scope.get("headers", []):
+            if name == b"content-length":
+                try:
+                    declared = int(value)
+                except ValueError:
+                    declared = limit + 1
+                if declared > limit:
+                    await self._reject(scope, receive, send, declared)
+                    return
+        seen = 0
+
+        async def limited_receive() -> Message:
+            nonlocal seen
+            message = await receive()
+            if message["type"] == "http.request":
+                seen += len(message.get("body", b""))
+                if seen > limit:
+                    raise PayloadTooLargeError(self._detail(seen))
+            return message
+
+        await self.app(scope, limited_receive, send)
+
+    def _detail(self, size: int) -> str:
+        return f"the request body has {size} bytes; at most {self.max_bytes} are accepted"
+
+    async def _reject(self, scope: Scope, receive: Receive, send: Send, size: int) -> None:
+        request = Request(scope, receive)
+        exc = PayloadTooLargeError(self._detail(size))
+        response = await _app_error(request, exc)
+        await response(scope, receive, send)

@@ -1,0 +1,70 @@
+"""Application factory: ``uvicorn app.main:create_app --factory``."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import FastAPI, Request
+from fastapi.staticfiles import StaticFiles
+from jinja2 import Environment, FileSystemLoader, select_autoescape
+
+from app.db import make_engine, make_sessionmaker
+from app.errors import BodySizeLimit, install_error_handlers
+from app.routes import api, participant
+from app.settings import Settings, get_settings
+from app.study_file import load_study
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+
+
+def _templates() -> Environment:
+    return Environment(
+        loader=FileSystemLoader(PACKAGE_DIR / "templates"),
+        autoescape=select_autoescape(["html"]),
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """A new app bound to ``settings`` (default: from the environment)."""
+    settings = settings or get_settings()
+    default_contact = load_study(settings.study_file).contact
+    engine = make_engine(settings)
+
+    @asynccontextmanager
+    async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
+        try:
+            yield
+        finally:
+            engine.dispose()
+
+    app = FastAPI(
+        title="transition-study",
+        summary="Participant pages and JSON API of the transition perception study.",
+        lifespan=lifespan,
+        docs_url=None,
+        redoc_url=None,
+    )
+    app.state.settings = settings
+    app.state.engine = engine
+    app.state.sessionmaker = make_sessionmaker(engine)
+    app.state.templates = _templates()
+    app.state.contacts = {}
+
+    def contact_for(request: Request) -> str:
+        parts = request.url.path.split("/")
+        if len(parts) > 2 and parts[1] == "s":
+            contact: str = app.state.contacts.get(parts[2], default_contact)
+            return contact
+        return default_contact
+
+    app.state.contact_for = contact_for
+    install_error_handlers(app)
+    app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+    app.mount("/static", StaticFiles(directory=PACKAGE_DIR / "static"), name="static")
+    app.include_router(api.router)
+    app.include_router(participant.router)
+    return app

@@ -1,0 +1,220 @@
+"""The study database (SQLAlchemy 2 typed ORM). The schema changes only through Alembic."""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from typing import Any
+
+from sqlalchemy import (
+    JSON,
+    Boolean,
+    CheckConstraint,
+    DateTime,
+    ForeignKey,
+    Integer,
+    String,
+    Text,
+    UniqueConstraint,
+)
+from sqlalchemy.engine import Dialect
+from sqlalchemy.orm import Mapped, mapped_column
+from sqlalchemy.types import TypeDecorator
+
+from app.db import Base
+
+
+def utcnow() -> datetime:
+    """The current time, timezone-aware UTC."""
+    return datetime.now(UTC)
+
+
+class UTCDateTime(TypeDecorator[datetime]):
+    """A timestamp stored as UTC and always returned timezone-aware (SQLite drops the zone)."""
+
+    impl = DateTime(timezone=True)
+    cache_ok = True
+
+    def process_bind_param(self, value: datetime | None, dialect: Dialect) -> datetime | None:  # noqa: ARG002
+        if value is None:
+            return None
+        if value.tzinfo is None:
+            raise ValueError(f"naive datetime {value!r} given; use timezone-aware UTC")
+        return value.astimezone(UTC)
+
+    def process_result_value(self, value: datetime | None, dialect: Dialect) -> datetime | None:  # noqa: ARG002
+        if value is None:
+            return None
+        return value.replace(tzinfo=UTC) if value.tzinfo is None else value.astimezone(UTC)
+
+
+class Study(Base):
+    """One study definition as loaded from its TOML file (the config is kept verbatim)."""
+
+    __tablename__ = "studies"
+
+    id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    title: Mapped[str] = mapped_column(String(200))
+    config: Mapped[dict[str, Any]] = mapped_column(JSON)
+    config_sha256: Mapped[str] = mapped_column(String(64))
+    source_path: Mapped[str] = mapped_column(Text)
+    manifest: Mapped[dict[str, Any]] = mapped_column(JSON)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+
+class Stimulus(Base):
+    """A clip a participant may watch; ``id`` is opaque so it reveals neither cut nor condition."""
+
+    __tablename__ = "stimuli"
+
+    id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    study_id: Mapped[str] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"), index=True)
+    name: Mapped[str] = mapped_column(String(64))
+    label: Mapped[str] = mapped_column(String(128))
+    cost_function: Mapped[str | None] = mapped_column(String(16))
+    n_frames: Mapped[int] = mapped_column(Integer)
+    fps: Mapped[float]
+    file_name: Mapped[str] = mapped_column(String(200))
+    details: Mapped[dict[str, Any]] = mapped_column(JSON)
+
+    __table_args__ = (UniqueConstraint("study_id", "name", name="uq_stimuli_study_name"),)
+
+
+class Participant(Base):
+    """One participant session; recruiter ids are kept only as salted hashes."""
+
+    __tablename__ = "participants"
+
+    id: Mapped[str] = mapped_column(String(32), primary_key=True)
+    study_id: Mapped[str] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"), index=True)
+    group: Mapped[int] = mapped_column(Integer)
+    order: Mapped[str] = mapped_column(String(32))
+    status: Mapped[str] = mapped_column(String(16), default="in_progress")
+    step: Mapped[str] = mapped_column(String(32))
+    instruction_page: Mapped[int] = mapped_column(Integer, default=0)
+    step_entered_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    recruiter_label_hash: Mapped[str | None] = mapped_column(String(64))
+    recruiter_source: Mapped[str] = mapped_column(String(16))
+    recruiter_study_hash: Mapped[str | None] = mapped_column(String(64))
+    recruiter_session_hash: Mapped[str | None] = mapped_column(String(64))
+    browser_nonce_hash: Mapped[str] = mapped_column(String(64))
+    user_agent: Mapped[str | None] = mapped_column(String(512))
+    exclusion_reason: Mapped[str | None] = mapped_column(Text)
+    started_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    last_seen_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow, index=True)
+    completed_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    excluded_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+
+    __table_args__ = (
+        UniqueConstraint("study_id", "recruiter_label_hash", name="uq_participants_label"),
+        CheckConstraint('"group" IN (1, 2)', name="ck_participants_group"),
+        CheckConstraint(
+            "status IN ('in_progress', 'completed', 'excluded')", name="ck_participants_status"
+        ),
+    )
+
+
+class Assignment(Base):
+    """Why a participant got their group: the counts seen inside the serialised transaction."""
+
+    __tablename__ = "assignments"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    participant_id: Mapped[str] = mapped_column(
+        ForeignKey("participants.id", ondelete="CASCADE"), unique=True
+    )
+    study_id: Mapped[str] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"), index=True)
+    group: Mapped[int] = mapped_column(Integer)
+    count_group_1: Mapped[int] = mapped_column(Integer)
+    count_group_2: Mapped[int] = mapped_column(Integer)
+    reason: Mapped[str] = mapped_column(String(200))
+    assigned_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+
+class ScreeningAnswer(Base):
+    """One answer to a screening question."""
+
+    __tablename__ = "screening_answers"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    participant_id: Mapped[str] = mapped_column(
+        ForeignKey("participants.id", ondelete="CASCADE"), index=True
+    )
+    question_id: Mapped[str] = mapped_column(String(64))
+    answer: Mapped[str] = mapped_column(String(64))
+    excludes: Mapped[bool] = mapped_column(Boolean)
+    answered_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+    __table_args__ = (
+        UniqueConstraint("participant_id", "question_id", name="uq_screening_answers_question"),
+    )
+
+
+class Response(Base):
+    """One answered questionnaire item (one row per item, stored when given)."""
+
+    __tablename__ = "responses"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    participant_id: Mapped[str] = mapped_column(
+        ForeignKey("participants.id", ondelete="CASCADE"), index=True
+    )
+    step: Mapped[str] = mapped_column(String(32))
+    item_id: Mapped[str] = mapped_column(String(64))
+    item_kind: Mapped[str] = mapped_column(String(16))
+    position: Mapped[int | None] = mapped_column(Integer)
+    stimulus_id: Mapped[str | None] = mapped_column(ForeignKey("stimuli.id"))
+    rating: Mapped[int] = mapped_column(Integer)
+    rating_raw: Mapped[int] = mapped_column(Integer)
+    rt_ms: Mapped[int] = mapped_column(Integer)
+    idempotency_key: Mapped[str] = mapped_column(String(128))
+    answered_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+    __table_args__ = (
+        UniqueConstraint("participant_id", "step", "item_id", name="uq_responses_item"),
+        CheckConstraint("rating BETWEEN 0 AND 4", name="ck_responses_rating"),
+        CheckConstraint("rating_raw BETWEEN 0 AND 4", name="ck_responses_rating_raw"),
+        CheckConstraint("item_kind IN ('rating', 'comparison')", name="ck_responses_kind"),
+    )
+
+
+class Playback(Base):
+    """One playthrough of a clip as the browser player reported it."""
+
+    __tablename__ = "playbacks"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    participant_id: Mapped[str] = mapped_column(
+        ForeignKey("participants.id", ondelete="CASCADE"), index=True
+    )
+    stimulus_id: Mapped[str] = mapped_column(ForeignKey("stimuli.id"))
+    step: Mapped[str] = mapped_column(String(32))
+    frames_drawn: Mapped[int] = mapped_column(Integer)
+    frames_dropped: Mapped[int] = mapped_column(Integer)
+    complete: Mapped[bool] = mapped_column(Boolean)
+    started_at: Mapped[datetime] = mapped_column(UTCDateTime())
+    ended_at: Mapped[datetime] = mapped_column(UTCDateTime())
+    user_agent: Mapped[str | None] = mapped_column(String(512))
+    screen: Mapped[dict[str, Any]] = mapped_column(JSON)
+    idempotency_key: Mapped[str] = mapped_column(String(128))
+    received_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+
+class IdempotencyRecord(Base):
+    """The first result of a keyed request, returned again for any retry with the same key."""
+
+    __tablename__ = "idempotency_records"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    participant_id: Mapped[str] = mapped_column(
+        ForeignKey("participants.id", ondelete="CASCADE"), index=True
+    )
+    key: Mapped[str] = mapped_column(String(128))
+    endpoint: Mapped[str] = mapped_column(String(64))
+    request_sha256: Mapped[str] = mapped_column(String(64))
+    status_code: Mapped[int] = mapped_column(Integer)
+    body: Mapped[dict[str, Any]] = mapped_column(JSON)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+    __table_args__ = (
+        UniqueConstraint("participant_id", "endpoint", "key", name="uq_idempotency_key"),
+    )

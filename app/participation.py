@@ -1,0 +1,380 @@
+"""A participant's way through the flow: enrolment, the step pages and playback records.
+
+Every function validates fully, writes in the caller's transaction and commits, so an answer
+is acknowledged only once it is stored."""
+
+from __future__ import annotations
+
+import random
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from datetime import datetime, timedelta
+from typing import Any
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from app.assignment import assign, lock_study
+from app.catalog import stimulus_by_name
+from app.errors import ConflictError, ForbiddenError, InvalidResponseError, NotFoundError
+from app.flow import CLIP_STEPS, Step, clip_name, has_reached, next_step
+from app.idempotency import remember, replay, request_digest
+from app.models import Participant, Playback, ScreeningAnswer, Stimulus, utcnow
+from app.schemas import PlaybackIn
+from app.security import (
+    ParticipantToken,
+    keyed_hash,
+    new_nonce,
+    new_participant_id,
+    same_hash,
+)
+from app.settings import Settings
+from app.study_file import StudyConfig
+
+_LABEL_RE = re.compile(r"^[A-Za-z0-9_.@:-]{1,128}$")
+
+
+@dataclass(frozen=True, slots=True)
+class Recruitment:
+    """Recruitment parameters from the study link (raw values; stored only hashed)."""
+
+    source: str
+    label: str | None = None
+    recruiter_study: str | None = None
+    recruiter_session: str | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Enrolment:
+    participant: Participant
+    nonce: str | None  # set when a new browser token must be issued
+    resumed: bool
+
+
+def recruitment_from_query(params: Mapping[str, str]) -> Recruitment:
+    """Read ``PROLIFIC_PID``/``STUDY_ID``/``SESSION_ID`` or ``participant`` from the link."""
+    errors = [
+        {"field": name, "message": "must be 1-128 letters, digits or _.@:-", "given": value}
+        for name in ("PROLIFIC_PID", "STUDY_ID", "SESSION_ID", "participant")
+        if (value := params.get(name)) is not None and not _LABEL_RE.match(value)
+    ]
+    if errors:
+        raise InvalidResponseError(
+            "the study link has malformed recruitment parameters: "
+            + ", ".join(e["field"] for e in errors),
+            errors=errors,
+            slug="invalid-link",
+        )
+    if pid := params.get("PROLIFIC_PID"):
+        return Recruitment("prolific", pid, params.get("STUDY_ID"), params.get("SESSION_ID"))
+    if label := params.get("participant"):
+        return Recruitment("label", label)
+    return Recruitment("anonymous")
+
+
+def _hash(settings: Settings, study_id: str, kind: str, value: str | None) -> str | None:
+    return None if value is None else keyed_hash(settings, f"{kind}:{study_id}", value)
+
+
+def token_matches(settings: Settings, participant: Participant, token: ParticipantToken) -> bool:
+    """Whether ``token`` is this participant's browser token."""
+    return participant.id == token.participant_id and same_hash(
+        participant.browser_nonce_hash, keyed_hash(settings, "nonce", token.nonce)
+    )
+
+
+def enrol(
+    session: Session,
+    settings: Settings,
+    config: StudyConfig,
+    recruitment: Recruitment,
+    *,
+    token: ParticipantToken | None,
+    user_agent: str | None,
+    rng: random.Random,
+    now: datetime | None = None,
+) -> Enrolment:
+    """Resume this browser's session, refuse a used label, or enrol and assign a new one."""
+    now = now or utcnow()
+    lock_study(session, config.id)
+    current = session.get(Participant, token.participant_id) if token is not None else None
+    if current is not None and (
+        token is None
+        or current.study_id != config.id
+        or not token_matches(settings, current, token)
+    ):
+        current = None
+    label_hash = _hash(settings, config.id, "label", recruitment.label)
+    if label_hash is not None:
+        existing = session.scalars(
+            select(Participant).where(
+                Participant.study_id == config.id, Participant.recruiter_label_hash == label_hash
+            )
+        ).one_or_none()
+        if existing is not None:
+            if existing.status == "completed":
+                raise ConflictError(
+                    "this participant id has already completed the study; thank you",
+                    slug="already-completed",
+                )
+            if existing.status == "excluded":
+                raise ConflictError(
+                    "this participant id has already taken part (screening ended the session)",
+                    slug="already-excluded",
+                )
+            if current is not None and current.id == existing.id:
+                current.last_seen_at = now
+                session.commit()
+                return Enrolment(current, None, True)
+            raise ConflictError(
+                "this participant id is already in progress in another browser; please "
+                "continue there",
+                slug="in-progress-elsewhere",
+            )
+    elif current is not None:
+        current.last_seen_at = now
+        session.commit()
+        return Enrolment(current, None, True)
+    elif not config.recruitment.allow_anonymous:
+        raise ForbiddenError(
+            "this study needs a participant id in the link (PROLIFIC_PID or participant)",
+            slug="missing-participant-id",
+        )
+    nonce = new_nonce()
+    participant = Participant(
+        id=new_participant_id(),
+        study_id=config.id,
+        status="in_progress",
+        step=Step.consent.value,
+        instruction_page=0,
+        step_entered_at=now,
+        recruiter_label_hash=label_hash,
+        recruiter_source=recruitment.source,
+        recruiter_study_hash=_hash(settings, config.id, "study", recruitment.recruiter_study),
+        recruiter_session_hash=_hash(settings, config.id, "session", recruitment.recruiter_session),
+        browser_nonce_hash=keyed_hash(settings, "nonce", nonce),
+        user_agent=(user_agent or "")[:512] or None,
+        started_at=now,
+        last_seen_at=now,
+    )
+    timeout = timedelta(minutes=config.abandonment_timeout_minutes)
+    orders: dict[int, str] = {g.number: g.order for g in config.groups}
+    assign(session, participant, orders=orders, now=now, timeout=timeout, rng=rng)
+    session.commit()
+    return Enrolment(participant, nonce, False)
+
+
+def require_study(participant: Participant, study_id: str) -> None:
+    """Refuse a token of another study's participant."""
+    if participant.study_id != study_id:
+        raise ForbiddenError(
+            f"this browser's participant session belongs to another study, not {study_id!r}",
+            slug="other-study",
+        )
+
+
+def current_step(participant: Participant) -> Step:
+    return Step(participant.step)
+
+
+def _enter(participant: Participant, step: Step, now: datetime) -> None:
+    participant.step = step.value
+    participant.step_entered_at = now
+    participant.last_seen_at = now
+    if step is Step.done:
+        participant.status = "completed"
+        participant.completed_at = now
+
+
+def advance(participant: Participant, *, now: datetime) -> Step:
+    """Move ``participant`` to the step after its current one."""
+    step = next_step(current_step(participant))
+    _enter(participant, step, now)
+    return step
+
+
+def touch(session: Session, participant: Participant) -> None:
+    """Record activity (keeps an in-progress session from counting as abandoned)."""
+    participant.last_seen_at = utcnow()
+    session.commit()
+
+
+def submit_consent(session: Session, participant: Participant, *, agreed: bool) -> None:
+    if not agreed:
+        raise InvalidResponseError(
+            "please tick the consent box to take part, or close this page to leave",
+            errors=[{"field": "agree", "message": "must be ticked", "given": None}],
+        )
+    advance(participant, now=utcnow())
+    session.commit()
+
+
+def submit_screening(
+    session: Session, participant: Participant, config: StudyConfig, answers: Mapping[str, str]
+) -> bool:
+    """Store the screening answers; returns whether the participant was excluded."""
+    errors: list[dict[str, Any]] = []
+    for q in config.screening:
+        value = answers.get(q.id)
+        if value not in q.options:
+            errors.append({"field": q.id, "message": f"choose one of {q.options}", "given": value})
+    if errors:
+        raise InvalidResponseError(
+            "please answer every screening question", errors=errors, slug="invalid-screening"
+        )
+    now = utcnow()
+    reasons = []
+    for q in config.screening:
+        excludes = answers[q.id] in q.exclude_if
+        if excludes:
+            reasons.append(f"{q.id}={answers[q.id]}")
+        session.add(
+            ScreeningAnswer(
+                participant_id=participant.id,
+                question_id=q.id,
+                answer=answers[q.id],
+                excludes=excludes,
+                answered_at=now,
+            )
+        )
+    if reasons:
+        participant.status = "excluded"
+        participant.excluded_at = now
+        participant.exclusion_reason = "screening: " + ", ".join(reasons)
+        _enter(participant, next_step(Step.screening, excluded=True), now)
+    else:
+        advance(participant, now=now)
+    session.commit()
+    return bool(reasons)
+
+
+def submit_instructions(
+    session: Session, participant: Participant, config: StudyConfig, *, page: int
+) -> None:
+    """Move to the next instruction page, or past the instructions after the last one."""
+    if page != participant.instruction_page:
+        return  # a stale form (back button, second tab): the current page stands
+    now = utcnow()
+    if page + 1 < len(config.instructions):
+        participant.instruction_page = page + 1
+        participant.last_seen_at = now
+    else:
+        advance(participant, now=now)
+    session.commit()
+
+
+def stimulus_for_step(session: Session, participant: Participant, step: Step) -> Stimulus:
+    """The clip a participant watches at clip step ``step``."""
+    return stimulus_by_name(session, participant.study_id, clip_name(step, participant.order))
+
+
+def step_of_stimulus(participant: Participant, stimulus: Stimulus) -> Step:
+    """The clip step at which ``participant`` is shown ``stimulus``."""
+    for step in (Step.example_walk, Step.example_bad, Step.clip_1, Step.clip_2):
+        if clip_name(step, participant.order) == stimulus.name:
+            return step
+    raise NotFoundError(f"clip {stimulus.id!r} is not part of this session", slug="unknown-clip")
+
+
+def visible_stimulus(session: Session, participant: Participant, clip_id: str) -> Stimulus:
+    """The clip ``clip_id`` if this participant has reached the step that shows it."""
+    stimulus = session.get(Stimulus, clip_id)
+    missing = NotFoundError(f"there is no clip {clip_id!r} for this session", slug="unknown-clip")
+    if stimulus is None or stimulus.study_id != participant.study_id:
+        raise missing
+    if not has_reached(current_step(participant), step_of_stimulus(participant, stimulus)):
+        raise missing
+    return stimulus
+
+
+def complete_playbacks(session: Session, participant: Participant, step: Step) -> int:
+    return len(
+        session.scalars(
+            select(Playback.id).where(
+                Playback.participant_id == participant.id,
+                Playback.step == step.value,
+                Playback.complete.is_(True),
+            )
+        ).all()
+    )
+
+
+def submit_clip(session: Session, participant: Participant) -> None:
+    """Leave a clip step; allowed only after one complete playthrough was recorded."""
+    step = current_step(participant)
+    if complete_playbacks(session, participant, step) == 0:
+        raise ConflictError(
+            "please watch the whole animation once before continuing", slug="clip-not-watched"
+        )
+    advance(participant, now=utcnow())
+    session.commit()
+
+
+PLAYBACK_ENDPOINT = "playback"
+
+
+def record_playback(
+    session: Session,
+    participant: Participant,
+    config: StudyConfig,
+    body: PlaybackIn,
+    *,
+    key: str | None,
+) -> tuple[int, dict[str, Any]]:
+    """Store one playthrough of the current step's clip; ``(status, body)`` to send back."""
+    payload = body.model_dump(mode="json", exclude={"idempotency_key"})
+    digest = request_digest(payload)
+    if key is not None:
+        earlier = replay(session, participant.id, PLAYBACK_ENDPOINT, key, digest)
+        if earlier is not None:
+            return earlier.status_code, earlier.body
+    step = current_step(participant)
+    stimulus = visible_stimulus(session, participant, body.clip_id)
+    if step not in CLIP_STEPS or step_of_stimulus(participant, stimulus) is not step:
+        raise ConflictError(
+            f"clip {body.clip_id!r} is not the clip of the current step ({step.value})",
+            slug="wrong-step",
+        )
+    if body.ended_at < body.started_at:
+        raise InvalidResponseError(
+            "ended_at is before started_at",
+            errors=[
+                {
+                    "field": "ended_at",
+                    "message": "must not be before started_at",
+                    "given": body.ended_at.isoformat(),
+                }
+            ],
+        )
+    already = complete_playbacks(session, participant, step)
+    if already and not config.replays_allowed:
+        raise ConflictError("this study does not allow replays", slug="replays-not-allowed")
+    complete = (
+        body.frames_drawn > 0 and body.frames_drawn + body.frames_dropped >= stimulus.n_frames
+    )
+    playback = Playback(
+        participant_id=participant.id,
+        stimulus_id=stimulus.id,
+        step=step.value,
+        frames_drawn=body.frames_drawn,
+        frames_dropped=body.frames_dropped,
+        complete=complete,
+        started_at=body.started_at,
+        ended_at=body.ended_at,
+        user_agent=body.user_agent,
+        screen=body.screen.model_dump(),
+        idempotency_key=key or "",
+    )
+    session.add(playback)
+    participant.last_seen_at = utcnow()
+    session.flush()
+    result = {
+        "playback_id": playback.id,
+        "complete": complete,
+        "can_continue": complete or already > 0,
+    }
+    if key is not None:
+        remember(session, participant.id, PLAYBACK_ENDPOINT, key, digest, 201, result)
+    session.commit()
+    return 201, result

@@ -1,0 +1,108 @@
+"""JSON API used by the study pages: clip data for the player, answers, playback records."""
+
+from __future__ import annotations
+
+import re
+from typing import Annotated
+
+from fastapi import APIRouter, Header, Request
+from fastapi.responses import JSONResponse, Response
+
+from app.catalog import get_study
+from app.deps import CurrentParticipant, SessionDep, SettingsDep
+from app.errors import ForbiddenError, InvalidResponseError, NotFoundError
+from app.flow import Step
+from app.models import Participant
+from app.participation import record_playback, visible_stimulus
+from app.responses import save_responses
+from app.schemas import PlaybackIn, PlaybackOut, ResponsesIn, ResponsesOut
+
+router = APIRouter(prefix="/api", tags=["api"])
+_KEY_RE = re.compile(r"^[A-Za-z0-9_.:-]{8,128}$")
+KeyHeader = Annotated[str | None, Header(alias="Idempotency-Key")]
+
+
+def _key(header: str | None, field: str | None) -> str | None:
+    key = header if header is not None else field
+    if key is not None and not _KEY_RE.match(key):
+        raise InvalidResponseError(
+            "the idempotency key must be 8-128 characters of letters, digits or _.:-",
+            errors=[{"field": "Idempotency-Key", "message": "malformed", "given": key}],
+        )
+    return key
+
+
+def _same_participant(participant: Participant, claimed: str | None) -> None:
+    if claimed is not None and claimed != participant.id:
+        raise ForbiddenError(
+            "the request names another participant than the session's token",
+            slug="other-participant",
+        )
+
+
+@router.get("/clips/{clip_id}")
+def read_clip(
+    clip_id: str, participant: CurrentParticipant, session: SessionDep, settings: SettingsDep
+) -> Response:
+    """The player clip JSON of a clip this participant has reached (never any other)."""
+    stimulus = visible_stimulus(session, participant, clip_id)
+    path = settings.stimuli_dir / participant.study_id / stimulus.file_name
+    session.commit()
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError as exc:
+        raise NotFoundError(
+            f"the data of clip {clip_id!r} is missing on the server", slug="clip-file-missing"
+        ) from exc
+    return Response(
+        data, media_type="application/json", headers={"Cache-Control": "private, no-store"}
+    )
+
+
+@router.post("/responses", status_code=201, response_model=ResponsesOut)
+def submit_responses(
+    body: ResponsesIn,
+    request: Request,
+    participant: CurrentParticipant,
+    session: SessionDep,
+    idempotency_key: KeyHeader = None,
+) -> JSONResponse:
+    """Store every answer of one questionnaire page; a retry with the same key is a no-op."""
+    _same_participant(participant, body.participant_id)
+    key = _key(idempotency_key, body.idempotency_key)
+    if key is None:
+        raise InvalidResponseError(
+            "an idempotency key is required (Idempotency-Key header or idempotency_key field)",
+            errors=[{"field": "Idempotency-Key", "message": "missing", "given": None}],
+        )
+    _, config = get_study(session, participant.study_id)
+    study_id = participant.study_id
+
+    def next_url(step: Step) -> str:
+        return str(request.url_for("show_step", study_id=study_id, step_name=step.value).path)
+
+    status, out = save_responses(
+        session,
+        participant,
+        config,
+        step_name=body.step,
+        answers=body.answers,
+        key=key,
+        next_url_for=next_url,
+    )
+    return JSONResponse(out, status_code=status)
+
+
+@router.post("/playback", status_code=201, response_model=PlaybackOut)
+def submit_playback(
+    body: PlaybackIn,
+    participant: CurrentParticipant,
+    session: SessionDep,
+    idempotency_key: KeyHeader = None,
+) -> JSONResponse:
+    """Record one playthrough of the current clip (frames drawn/dropped, times, screen)."""
+    _same_participant(participant, body.participant_id)
+    key = _key(idempotency_key, body.idempotency_key)
+    _, config = get_study(session, participant.study_id)
+    status, out = record_playback(session, participant, config, body, key=key)
+    return JSONResponse(out, status_code=status)

@@ -1,0 +1,253 @@
+"""The participant's pages: one GET and one POST per step, POST-redirect-GET throughout.
+Any request for a step other than the current one lands on the current step."""
+
+from __future__ import annotations
+
+import random
+import secrets
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends, Request
+from fastapi.responses import HTMLResponse, RedirectResponse, Response
+from pydantic import ValidationError
+from sqlalchemy.orm import Session
+
+from app.catalog import get_study
+from app.deps import CurrentParticipant, SessionDep, SettingsDep, raw_token
+from app.errors import InvalidResponseError, NotFoundError
+from app.flow import CLIP_STEPS, FLOW, QUESTION_STEPS, Step, parse_step
+from app.models import Participant
+from app.participation import (
+    complete_playbacks,
+    current_step,
+    enrol,
+    recruitment_from_query,
+    require_study,
+    stimulus_for_step,
+    submit_clip,
+    submit_consent,
+    submit_instructions,
+    submit_screening,
+    touch,
+)
+from app.responses import items_for, save_responses
+from app.schemas import AnswerIn
+from app.security import TOKEN_COOKIE, make_token, read_token
+from app.study_file import StudyConfig
+
+router = APIRouter(tags=["participant"])
+_rng = random.SystemRandom()
+COOKIE_MAX_AGE_S = 30 * 24 * 3600
+
+
+async def form_fields(request: Request) -> dict[str, str]:
+    """The submitted form's text fields (files are ignored)."""
+    form = await request.form()
+    return {k: v for k, v in form.items() if isinstance(v, str)}
+
+
+FormDep = Annotated[dict[str, str], Depends(form_fields)]
+
+
+def _step_url(request: Request, study_id: str, step: Step) -> str:
+    return str(request.url_for("show_step", study_id=study_id, step_name=step.value).path)
+
+
+def _see_other(url: str) -> RedirectResponse:
+    return RedirectResponse(url, status_code=303)
+
+
+def _render(request: Request, template: str, config: StudyConfig, **context: Any) -> HTMLResponse:
+    request.app.state.contacts[config.id] = config.contact
+    html = request.app.state.templates.get_template(template).render(
+        request=request, study=config, **context
+    )
+    return HTMLResponse(html, headers={"Cache-Control": "no-store"})
+
+
+@router.get("/", response_class=HTMLResponse)
+def show_index(request: Request) -> HTMLResponse:
+    """A short note for visitors without a study link."""
+    html = request.app.state.templates.get_template("participant/index.html").render(
+        request=request
+    )
+    return HTMLResponse(html)
+
+
+@router.get("/s/{study_id}/start")
+def start_study(
+    study_id: str, request: Request, session: SessionDep, settings: SettingsDep
+) -> Response:
+    """Arrival from a recruitment link: enrol (balanced assignment) or resume, then redirect."""
+    recruitment = recruitment_from_query(request.query_params)
+    _, config = get_study(session, study_id)
+    request.app.state.contacts[config.id] = config.contact
+    session.commit()  # the enrolment transaction below must start fresh (it takes the lock)
+    raw = raw_token(request)
+    enrolment = enrol(
+        session,
+        settings,
+        config,
+        recruitment,
+        token=read_token(settings, raw) if raw else None,
+        user_agent=request.headers.get("user-agent"),
+        rng=_rng,
+    )
+    participant = enrolment.participant
+    response = _see_other(_step_url(request, study_id, current_step(participant)))
+    if enrolment.nonce is not None:
+        response.set_cookie(
+            TOKEN_COOKIE,
+            make_token(settings, participant.id, enrolment.nonce),
+            max_age=COOKIE_MAX_AGE_S,
+            httponly=True,
+            samesite="lax",
+            secure=settings.cookie_secure,
+            path="/",
+        )
+    return response
+
+
+def _known_step(step_name: str) -> Step:
+    step = parse_step(step_name)
+    if step is None:
+        raise NotFoundError(f"there is no step called {step_name!r}", slug="unknown-step")
+    return step
+
+
+@router.get("/s/{study_id}/{step_name}", response_class=HTMLResponse)
+def show_step(
+    study_id: str,
+    step_name: str,
+    request: Request,
+    participant: CurrentParticipant,
+    session: SessionDep,
+) -> Response:
+    """The page of the participant's current step (other steps redirect to it)."""
+    step = _known_step(step_name)
+    require_study(participant, study_id)
+    _, config = get_study(session, study_id)
+    current = current_step(participant)
+    if step is not current:
+        session.commit()
+        return _see_other(_step_url(request, study_id, current))
+    context = _context(session, participant, config, current)
+    touch(session, participant)
+    return _render(request, f"participant/{_template(current)}.html", config, **context)
+
+
+def _template(step: Step) -> str:
+    if step in CLIP_STEPS:
+        return "clip"
+    if step in QUESTION_STEPS:
+        return "questionnaire"
+    return step.value
+
+
+def _context(
+    session: Session, participant: Participant, config: StudyConfig, step: Step
+) -> dict[str, Any]:
+    visible = [s for s in FLOW if s is not Step.done]
+    progress = (visible.index(step) + 1, len(visible)) if step in visible else None
+    context: dict[str, Any] = {"step": step, "participant": participant, "progress": progress}
+    if step is Step.instructions:
+        page = min(participant.instruction_page, len(config.instructions) - 1)
+        context.update(page=page, page_content=config.instructions[page])
+    elif step in CLIP_STEPS:
+        stimulus = stimulus_for_step(session, participant, step)
+        if step is Step.example_walk or step is Step.example_bad:
+            example = config.example_walk if step is Step.example_walk else config.example_bad
+            heading, paragraphs = example.title, example.paragraphs
+        else:
+            n = 1 if step is Step.clip_1 else 2
+            heading, paragraphs = f"Animation {n} of 2", config.sequence_intro
+        watched = complete_playbacks(session, participant, step) > 0
+        context.update(heading=heading, paragraphs=paragraphs, clip_id=stimulus.id, watched=watched)
+    elif step in QUESTION_STEPS:
+        context.update(
+            items=items_for(config, step),
+            idempotency_key=secrets.token_urlsafe(18),
+            heading=(
+                "Comparing the two animations"
+                if step is Step.comparison
+                else f"About animation {1 if step is Step.questionnaire_1 else 2}"
+            ),
+        )
+    return context
+
+
+@router.post("/s/{study_id}/{step_name}")
+def submit_step(
+    study_id: str,
+    step_name: str,
+    request: Request,
+    participant: CurrentParticipant,
+    session: SessionDep,
+    form: FormDep,
+) -> Response:
+    """Submit the current step's form, then redirect to the following step."""
+    step = _known_step(step_name)
+    require_study(participant, study_id)
+    _, config = get_study(session, study_id)
+    request.app.state.contacts[config.id] = config.contact
+    if step is not current_step(participant):
+        # double submit, back button or a second tab: nothing changes
+        session.commit()
+        return _see_other(_step_url(request, study_id, current_step(participant)))
+    if step is Step.consent:
+        submit_consent(session, participant, agreed=form.get("agree") == "yes")
+    elif step is Step.screening:
+        submit_screening(session, participant, config, form)
+    elif step is Step.instructions:
+        submit_instructions(session, participant, config, page=_int_field(form, "page"))
+    elif step in CLIP_STEPS:
+        submit_clip(session, participant)
+    elif step in QUESTION_STEPS:
+        answers = _answers_from_form(config, step, form)
+        key = form.get("idempotency_key") or secrets.token_urlsafe(18)
+        save_responses(
+            session,
+            participant,
+            config,
+            step_name=step.value,
+            answers=answers,
+            key=key,
+            next_url_for=lambda s: _step_url(request, study_id, s),
+        )
+    else:
+        session.commit()
+    return _see_other(_step_url(request, study_id, current_step(participant)))
+
+
+def _int_field(form: dict[str, str], name: str) -> int:
+    value = form.get(name, "")
+    if not value.isdigit():
+        raise InvalidResponseError(
+            f"form field {name!r} must be a whole number",
+            errors=[{"field": name, "message": "not a whole number", "given": value}],
+        )
+    return int(value)
+
+
+def _answers_from_form(config: StudyConfig, step: Step, form: dict[str, str]) -> list[AnswerIn]:
+    answers, errors = [], []
+    for item in items_for(config, step):
+        value = form.get(item.id)
+        rt = form.get(f"rt_{item.id}")
+        try:
+            answers.append(
+                AnswerIn(
+                    item_id=item.id,
+                    rating_raw=int(value) if value is not None and value.isdigit() else -1,
+                    rt_ms=int(rt) if rt is not None and rt.isdigit() else None,
+                )
+            )
+        except ValidationError:
+            errors.append({"field": item.id, "message": "choose one of 0-4", "given": value})
+    if errors:
+        raise InvalidResponseError(
+            "please answer every question with one of the five options",
+            errors=errors,
+            slug="invalid-response",
+        )
+    return answers

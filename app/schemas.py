@@ -1,0 +1,73 @@
+"""Request and response bodies of the JSON API."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from pydantic import AwareDatetime, BaseModel, ConfigDict, Field
+
+Likert = Annotated[int, Field(ge=0, le=4, strict=True)]
+IdempotencyKey = Annotated[str, Field(min_length=8, max_length=128, pattern=r"^[A-Za-z0-9_.:-]+$")]
+ReactionMs = Annotated[int, Field(ge=0, le=86_400_000, strict=True)]
+
+
+class _Body(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class AnswerIn(_Body):
+    item_id: Annotated[str, Field(min_length=1, max_length=64)]
+    rating_raw: Likert
+    rt_ms: ReactionMs | None = None
+
+
+class ResponsesIn(_Body):
+    """All answers of one questionnaire page (validated whole before anything is stored)."""
+
+    step: Annotated[str, Field(min_length=1, max_length=32)]
+    answers: Annotated[list[AnswerIn], Field(min_length=1, max_length=32)]
+    idempotency_key: IdempotencyKey | None = None
+    participant_id: Annotated[str, Field(max_length=32)] | None = None
+
+
+class AnswerOut(BaseModel):
+    item_id: str
+    rating_raw: int
+    answered_at: str
+
+
+class ResponsesOut(BaseModel):
+    step: str
+    next_step: str
+    next_url: str
+    answers: list[AnswerOut]
+
+
+class ScreenIn(_Body):
+    width: Annotated[int, Field(ge=0, le=100_000)] | None = None
+    height: Annotated[int, Field(ge=0, le=100_000)] | None = None
+    device_pixel_ratio: Annotated[float, Field(ge=0, le=100)] | None = None
+    viewport_width: Annotated[int, Field(ge=0, le=100_000)] | None = None
+    viewport_height: Annotated[int, Field(ge=0, le=100_000)] | None = None
+    canvas_width: Annotated[int, Field(ge=0, le=100_000)] | None = None
+    canvas_height: Annotated[int, Field(ge=0, le=100_000)] | None = None
+
+
+class PlaybackIn(_Body):
+    """One playthrough as reported by the player's ``clip-ended`` event."""
+
+    clip_id: Annotated[str, Field(min_length=1, max_length=64)]
+    frames_drawn: Annotated[int, Field(ge=0, le=1_000_000, strict=True)]
+    frames_dropped: Annotated[int, Field(ge=0, le=1_000_000, strict=True)]
+    started_at: AwareDatetime
+    ended_at: AwareDatetime
+    user_agent: Annotated[str, Field(max_length=512)] | None = None
+    screen: ScreenIn = ScreenIn()
+    idempotency_key: IdempotencyKey | None = None
+    participant_id: Annotated[str, Field(max_length=32)] | None = None
+
+
+class PlaybackOut(BaseModel):
+    playback_id: int
+    complete: bool
+    can_continue: bool

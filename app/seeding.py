@@ -1,0 +1,109 @@
+"""Put a study and its generated clips into the database and the stimuli directory."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import secrets
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy.orm import Session
+
+from app.models import Stimulus, Study
+from app.settings import Settings
+from app.stimulus_set import CLIP_NAMES, StimulusSet, build_stimulus_set
+from app.study_file import StudyConfig
+
+logger = logging.getLogger(__name__)
+Builder = Callable[[StudyConfig, Mapping[str, str]], StimulusSet]
+CLIP_FORMAT = "transition-study/player-clip"
+
+
+def check_clip(clip: Mapping[str, Any], *, name: str) -> None:
+    """Raise ``ValueError`` unless ``clip`` follows the player clip JSON contract (version 1)."""
+    if clip.get("format") != CLIP_FORMAT or clip.get("version") != 1:
+        raise ValueError(f"clip {name!r}: format/version must be {CLIP_FORMAT!r}/1")
+    n_frames, points, frames = clip.get("n_frames"), clip.get("points"), clip.get("frames")
+    if not isinstance(n_frames, int) or n_frames < 1:
+        raise ValueError(f"clip {name!r}: n_frames must be a positive int, got {n_frames!r}")
+    if not isinstance(points, list) or not isinstance(frames, list) or len(frames) != n_frames:
+        raise ValueError(f"clip {name!r}: frames must be a list of n_frames={n_frames} frames")
+    if any(len(f) != 3 * len(points) for f in frames):
+        raise ValueError(f"clip {name!r}: every frame needs 3 * len(points) numbers")
+    if not isinstance(clip.get("fps"), int | float) or float(clip["fps"]) <= 0:
+        raise ValueError(f"clip {name!r}: fps must be a positive number")
+    for secret in ("cut_frame", "transition", "i", "j"):
+        if secret in clip:
+            raise ValueError(f"clip {name!r}: must not reveal the cut ({secret!r} present)")
+
+
+def _write_atomic(path: Path, data: Mapping[str, Any]) -> None:
+    tmp = path.with_suffix(".tmp")
+    with tmp.open("w", encoding="utf-8") as fh:
+        json.dump(data, fh, separators=(",", ":"))
+        fh.flush()
+        os.fsync(fh.fileno())
+    tmp.replace(path)
+
+
+def _label(config: StudyConfig, name: str) -> str:
+    return f"{config.pair.id}-{name}" if name in ("original", "optimized") else name
+
+
+def seed_study(
+    session: Session,
+    settings: Settings,
+    config: StudyConfig,
+    *,
+    source_path: Path,
+    builder: Builder | None = None,
+) -> tuple[Study, bool]:
+    """The study row for ``config``, created (with its clips) when absent; ``(study, created)``."""
+    existing = session.get(Study, config.id)
+    if existing is not None:
+        if existing.config_sha256 != config.sha256():
+            logger.warning(
+                "study %r exists with a different definition; keeping the stored one "
+                "(data already collected refers to it)",
+                config.id,
+            )
+        return existing, False
+    clip_ids = {name: "c_" + secrets.token_hex(6) for name in CLIP_NAMES}
+    built = (builder or build_stimulus_set)(config, clip_ids)
+    directory = settings.stimuli_dir / config.id
+    directory.mkdir(parents=True, exist_ok=True)
+    study = Study(
+        id=config.id,
+        title=config.title,
+        config=config.model_dump(mode="json"),
+        config_sha256=config.sha256(),
+        source_path=str(source_path),
+        manifest=built.manifest,
+    )
+    session.add(study)
+    session.flush()
+    for name in CLIP_NAMES:
+        clip = built.clips[name]
+        check_clip(clip, name=name)
+        if clip.get("clip_id") != clip_ids[name]:
+            raise ValueError(f"clip {name!r}: clip_id must be {clip_ids[name]!r}")
+        file_name = f"{clip_ids[name]}.json"
+        _write_atomic(directory / file_name, clip)
+        session.add(
+            Stimulus(
+                id=clip_ids[name],
+                study_id=config.id,
+                name=name,
+                label=_label(config, name),
+                cost_function=name if name in ("original", "optimized") else None,
+                n_frames=int(clip["n_frames"]),
+                fps=float(clip["fps"]),
+                file_name=file_name,
+                details=built.details.get(name, {}),
+            )
+        )
+    session.commit()
+    return study, True

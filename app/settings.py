@@ -1,0 +1,53 @@
+"""Typed settings read from the environment (prefix ``TS_``) with a working embedded default."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+from typing import Literal, Self
+
+from pydantic import Field, SecretStr, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+DEV_SECRET = "dev-only-change-me"
+PACKAGED_DEMO_STUDY = Path(__file__).resolve().parent / "studies" / "demo.toml"
+
+
+class Settings(BaseSettings):
+    """Everything the web app and its commands need to know about their environment."""
+
+    model_config = SettingsConfigDict(env_prefix="TS_", env_file=".env", extra="ignore")
+
+    database_url: str = "sqlite:///var/transition-study.db"
+    secret_key: SecretStr = SecretStr(DEV_SECRET)
+    environment: Literal["development", "test", "production"] = "development"
+    study_file: Path = PACKAGED_DEMO_STUDY
+    data_dir: Path = Path("var")
+    max_body_bytes: int = Field(default=64 * 1024, ge=1024)
+    cookie_secure: bool = False
+    sqlite_busy_timeout_ms: int = Field(default=30_000, ge=0)
+
+    @model_validator(mode="after")
+    def _check_default_secret(self) -> Self:
+        if self.environment == "production" and self.secret_key.get_secret_value() in (
+            DEV_SECRET,
+            "",
+        ):
+            raise ValueError(
+                "TS_SECRET_KEY is the development default; set a long random secret "
+                "before running with TS_ENVIRONMENT=production"
+            )
+        if self.environment == "production" and len(self.secret_key.get_secret_value()) < 32:
+            raise ValueError("TS_SECRET_KEY must be at least 32 characters in production")
+        return self
+
+    @property
+    def stimuli_dir(self) -> Path:
+        """Where generated clip JSON lives: ``data_dir / "stimuli" / study_id / clip.json``."""
+        return self.data_dir / "stimuli"
+
+
+@lru_cache
+def get_settings() -> Settings:
+    """The process-wide settings (read from the environment once)."""
+    return Settings()

@@ -1,0 +1,195 @@
+/* Study pages: JSON posting with retries and an idempotency key; clip pages wire the player.
+ * No framework, no build step. The server is the source of truth: a retry with the same key
+ * returns the original result, and any page request lands on the participant's current step.
+ */
+(function () {
+  "use strict";
+
+  function newKey() {
+    if (window.crypto && typeof window.crypto.randomUUID === "function") {
+      return window.crypto.randomUUID();
+    }
+    const bytes = new Uint8Array(16);
+    window.crypto.getRandomValues(bytes);
+    return Array.from(bytes, (b) => b.toString(16).padStart(2, "0")).join("");
+  }
+
+  function sleep(ms) {
+    return new Promise((resolve) => setTimeout(resolve, ms));
+  }
+
+  // POST JSON; retries network failures and 5xx/408/429 with backoff, always with the same key.
+  async function postJson(url, body, key, attempts) {
+    const tries = attempts || 8;
+    let delay = 250;
+    for (let attempt = 1; ; attempt += 1) {
+      let res = null;
+      try {
+        res = await fetch(url, {
+          method: "POST",
+          credentials: "same-origin",
+          headers: {
+            "Content-Type": "application/json",
+            "Accept": "application/json",
+            "Idempotency-Key": key,
+          },
+          body: JSON.stringify(body),
+        });
+      } catch (err) {
+        res = null;
+      }
+      const retryable = res === null || res.status >= 500 || res.status === 408 || res.status === 429;
+      if (!retryable) {
+        let data = {};
+        try { data = await res.json(); } catch (err) { data = {}; }
+        return { ok: res.ok, status: res.status, data: data };
+      }
+      if (attempt >= tries) {
+        return { ok: false, status: res ? res.status : 0, data: { detail: "The server could not be reached. Please check your connection and try again." } };
+      }
+      await sleep(delay);
+      delay = Math.min(delay * 2, 4000);
+    }
+  }
+
+  function setStatus(el, text, isError) {
+    if (!el) return;
+    el.textContent = text;
+    el.classList.toggle("error", Boolean(isError));
+  }
+
+  function initQuestionnaire(form) {
+    const shownAt = performance.now();
+    const answeredAt = {};
+    const status = document.getElementById("form-status");
+    const button = form.querySelector("button[type=submit]");
+    const key = form.querySelector("input[name=idempotency_key]").value;
+    form.addEventListener("change", (event) => {
+      if (event.target && event.target.type === "radio") {
+        answeredAt[event.target.name] = performance.now();
+      }
+    });
+    form.addEventListener("submit", async (event) => {
+      event.preventDefault();
+      if (!form.reportValidity()) return;
+      const answers = [];
+      for (const fieldset of form.querySelectorAll("fieldset.likert")) {
+        const checked = fieldset.querySelector("input[type=radio]:checked");
+        const itemId = fieldset.id.replace(/^item-/, "");
+        answers.push({
+          item_id: itemId,
+          rating_raw: Number(checked.value),
+          rt_ms: Math.max(0, Math.round((answeredAt[itemId] || performance.now()) - shownAt)),
+        });
+      }
+      button.disabled = true;
+      setStatus(status, "Saving your answers…", false);
+      const result = await postJson(form.dataset.api, { step: form.dataset.step, answers: answers }, key);
+      if (result.ok) {
+        window.location.assign(result.data.next_url);
+      } else if (result.status === 409) {
+        window.location.reload();  // already answered elsewhere: the server shows the current step
+      } else {
+        setStatus(status, result.data.detail || "Your answers could not be saved.", true);
+        button.disabled = false;
+      }
+    });
+  }
+
+  function screenInfo(canvas) {
+    return {
+      width: window.screen.width,
+      height: window.screen.height,
+      device_pixel_ratio: window.devicePixelRatio || 1,
+      viewport_width: window.innerWidth,
+      viewport_height: window.innerHeight,
+      canvas_width: canvas.width,
+      canvas_height: canvas.height,
+    };
+  }
+
+  async function fetchClip(url) {
+    let delay = 250;
+    for (let attempt = 1; attempt <= 6; attempt += 1) {
+      try {
+        const res = await fetch(url, { credentials: "same-origin", headers: { "Accept": "application/json" } });
+        if (res.ok) return await res.json();
+        if (res.status < 500) return null;
+      } catch (err) { /* retry */ }
+      await sleep(delay);
+      delay *= 2;
+    }
+    return null;
+  }
+
+  async function initClip(canvas) {
+    const playButton = document.getElementById("play-button");
+    const continueButton = document.getElementById("continue-button");
+    const status = document.getElementById("player-status");
+    const replays = canvas.dataset.replays === "true";
+    const watched = canvas.dataset.watched === "true";
+    if (watched) {
+      continueButton.disabled = false;
+      if (!replays) {
+        setStatus(status, "You have watched this animation. Please continue.", false);
+        return;
+      }
+    }
+    const clip = await fetchClip(canvas.dataset.clipUrl);
+    if (clip === null || !window.TSPlayer) {
+      setStatus(status, "The animation could not be loaded. Please reload the page.", true);
+      return;
+    }
+    const player = window.TSPlayer.load(canvas, clip);
+    playButton.disabled = false;
+    setStatus(status, "Press “Play the animation” when you are ready.", false);
+    playButton.addEventListener("click", () => {
+      playButton.disabled = true;
+      setStatus(status, "Playing…", false);
+      player.play();
+    });
+    canvas.addEventListener("clip-ended", async (event) => {
+      const d = event.detail;
+      setStatus(status, "Saving…", false);
+      const body = {
+        clip_id: d.clip_id,
+        frames_drawn: d.frames_drawn,
+        frames_dropped: d.frames_dropped,
+        started_at: d.started_at,
+        ended_at: d.ended_at,
+        user_agent: navigator.userAgent.slice(0, 512),
+        screen: screenInfo(canvas),
+      };
+      const result = await postJson("/api/playback", body, newKey());
+      if (result.ok && result.data.can_continue) {
+        continueButton.disabled = false;
+        continueButton.focus();
+        setStatus(status, "Done. Press “Continue” when you are ready.", false);
+      } else if (result.ok) {
+        setStatus(status, "The animation did not play completely. Please play it again.", true);
+        playButton.disabled = false;
+        return;
+      } else if (result.status === 409 && result.data.type === "/problems/replays-not-allowed") {
+        continueButton.disabled = false;
+        setStatus(status, "You have watched this animation. Please continue.", false);
+      } else {
+        setStatus(status, result.data.detail || "The playback could not be recorded.", true);
+        playButton.disabled = false;
+        return;
+      }
+      if (replays) {
+        playButton.textContent = "Watch again";
+        playButton.disabled = false;
+      }
+    });
+  }
+
+  document.addEventListener("DOMContentLoaded", () => {
+    const form = document.getElementById("questionnaire-form");
+    if (form) initQuestionnaire(form);
+    const canvas = document.getElementById("player");
+    if (canvas) initClip(canvas);
+  });
+
+  window.TSStudy = { postJson: postJson, newKey: newKey };
+})();

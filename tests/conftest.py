@@ -1,0 +1,361 @@
+"""Shared fixtures: settings on a temporary SQLite file, a migrated and seeded demo study
+(hand-made clips, so the motion library is not needed), an app client, a scripted
+participant, and a live uvicorn server on a free loopback port."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import warnings
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+from alembic import command
+from alembic.config import Config
+from sqlalchemy import func, select
+
+from app import models
+
+with warnings.catch_warnings():
+    # Starlette 1.x prefers the httpx2 package; until it is a dev dependency, httpx works.
+    warnings.simplefilter("ignore")
+    from fastapi.testclient import TestClient
+from app.db import make_engine, make_sessionmaker
+from app.main import create_app
+from app.security import TOKEN_COOKIE
+from app.seeding import seed_study
+from app.settings import Settings
+from app.stimulus_set import CLIP_NAMES, StimulusSet
+from app.study_file import StudyConfig, load_study
+
+ROOT = Path(__file__).resolve().parent.parent
+TEST_SECRET = "test-secret-0123456789abcdef0123456789"
+CLIP_FRAMES = 6
+
+
+def alembic_config(settings: Settings) -> Config:
+    cfg = Config(str(ROOT / "alembic.ini"))
+    cfg.attributes["settings"] = settings
+    cfg.attributes["configure_logger"] = False
+    return cfg
+
+
+def fake_stimulus_set(config: StudyConfig, clip_ids: Mapping[str, str]) -> StimulusSet:
+    """Tiny valid player clips (two points, one bone) standing in for the motion library."""
+    clips: dict[str, dict[str, Any]] = {}
+    for name in CLIP_NAMES:
+        frames = [[0.1 * k, 0.9, 0.0, 0.1 * k, 1.7, 0.0] for k in range(CLIP_FRAMES)]
+        clips[name] = {
+            "format": "transition-study/player-clip",
+            "version": 1,
+            "clip_id": clip_ids[name],
+            "fps": 30.0,
+            "n_frames": CLIP_FRAMES,
+            "duration_s": CLIP_FRAMES / 30.0,
+            "units": "m",
+            "up_axis": "y",
+            "points": ["Hips", "Head_end"],
+            "bones": [[0, 1]],
+            "bone_radius_m": [0.05],
+            "frames": frames,
+            "bounds": {"min": [0.0, 0.9, 0.0], "max": [0.5, 1.7, 0.0]},
+        }
+    details = {n: {"i": 90, "j": 200} for n in CLIP_NAMES}
+    return StimulusSet(clips=clips, details=details, manifest={"generator": "tests"})
+
+
+def prepare_database(settings: Settings) -> StudyConfig:
+    """Migrate ``settings``' database to head and seed the demo study with fake clips."""
+    command.upgrade(alembic_config(settings), "head")
+    config = load_study(settings.study_file)
+    engine = make_engine(settings)
+    try:
+        with make_sessionmaker(engine)() as session:
+            seed_study(
+                session,
+                settings,
+                config,
+                source_path=settings.study_file,
+                builder=fake_stimulus_set,
+            )
+    finally:
+        engine.dispose()
+    return config
+
+
+@pytest.fixture
+def settings(tmp_path: Path) -> Settings:
+    return Settings(
+        database_url=f"sqlite:///{tmp_path}/study.db",
+        data_dir=tmp_path / "var",
+        secret_key=TEST_SECRET,  # type: ignore[arg-type]
+        environment="test",
+    )
+
+
+@pytest.fixture(scope="session")
+def _seeded_template(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    base = tmp_path_factory.mktemp("template")
+    prepare_database(
+        Settings(
+            database_url=f"sqlite:///{base}/study.db",
+            data_dir=base / "var",
+            secret_key=TEST_SECRET,  # type: ignore[arg-type]
+            environment="test",
+        )
+    )
+    return base
+
+
+@pytest.fixture
+def seeded(settings: Settings, _seeded_template: Path, tmp_path: Path) -> Settings:
+    """``settings`` whose database is migrated and holds the seeded demo study."""
+    shutil.copy(_seeded_template / "study.db", tmp_path / "study.db")
+    shutil.copytree(_seeded_template / "var", tmp_path / "var")
+    return settings
+
+
+@pytest.fixture
+def client(seeded: Settings) -> Iterator[TestClient]:
+    with TestClient(create_app(seeded), follow_redirects=False) as c:
+        yield c
+
+
+TABLES = (
+    models.Participant,
+    models.Assignment,
+    models.ScreeningAnswer,
+    models.Response,
+    models.Playback,
+    models.IdempotencyRecord,
+)
+
+
+def row_counts(settings: Settings) -> dict[str, int]:
+    """Rows per table, to show that bad input changed nothing."""
+    engine = make_engine(settings)
+    try:
+        with make_sessionmaker(engine)() as session:
+            return {
+                t.__tablename__: int(session.scalar(select(func.count()).select_from(t)) or 0)
+                for t in TABLES
+            }
+    finally:
+        engine.dispose()
+
+
+@pytest.fixture
+def counts(seeded: Settings) -> Callable[[], dict[str, int]]:
+    return lambda: row_counts(seeded)
+
+
+_CLIP_RE = re.compile(r'data-clip-url="/api/clips/([^"]+)"')
+
+
+@dataclass
+class Bot:
+    """A scripted participant (oTree style) talking to a client with its own token."""
+
+    http: TestClient | httpx.Client
+    study_id: str = "demo"
+    token: str | None = None
+    answers: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def headers(self) -> dict[str, str]:
+        return {"x-participant-token": self.token} if self.token else {}
+
+    def start(self, **params: str) -> httpx.Response:
+        resp = self.http.get(f"/s/{self.study_id}/start", params=params, headers=self.headers)
+        if TOKEN_COOKIE in resp.cookies:
+            self.token = resp.cookies[TOKEN_COOKIE]
+        self.http.cookies.clear()
+        return resp
+
+    def get(self, url: str) -> httpx.Response:
+        return self.http.get(url, headers=self.headers)
+
+    def post_form(self, step: str, data: Mapping[str, str]) -> httpx.Response:
+        return self.http.post(f"/s/{self.study_id}/{step}", data=dict(data), headers=self.headers)
+
+    def post_json(self, url: str, body: Any, key: str | None = None) -> httpx.Response:
+        headers = dict(self.headers)
+        if key is not None:
+            headers["Idempotency-Key"] = key
+        return self.http.post(url, json=body, headers=headers)
+
+    def current_step(self) -> str:
+        resp = self.get(f"/s/{self.study_id}/consent")
+        if resp.status_code == 303:
+            return resp.headers["location"].rsplit("/", 1)[-1]
+        assert resp.status_code == 200, resp.text
+        return "consent"
+
+    def clip_id(self, step: str) -> str:
+        page = self.get(f"/s/{self.study_id}/{step}")
+        match = _CLIP_RE.search(page.text)
+        assert match, page.text
+        return match.group(1)
+
+    def watch(self, step: str, *, frames_drawn: int = CLIP_FRAMES) -> httpx.Response:
+        clip = self.clip_id(step)
+        body = {
+            "clip_id": clip,
+            "frames_drawn": frames_drawn,
+            "frames_dropped": CLIP_FRAMES - frames_drawn,
+            "started_at": "2026-01-01T10:00:00.000Z",
+            "ended_at": "2026-01-01T10:00:06.000Z",
+            "user_agent": "bot/1.0",
+            "screen": {"width": 1920, "height": 1080, "device_pixel_ratio": 1.0},
+        }
+        return self.post_json("/api/playback", body, key=f"play-{step}-{self.token}"[:120])
+
+    def answer(
+        self, step: str, values: Mapping[str, int], key: str | None = None
+    ) -> httpx.Response:
+        body = {
+            "step": step,
+            "answers": [{"item_id": k, "rating_raw": v, "rt_ms": 1500} for k, v in values.items()],
+        }
+        return self.post_json("/api/responses", body, key=key or f"k-{step}-{self.token}"[:120])
+
+    def advance_to(self, target: str, ratings: Mapping[str, int] | None = None) -> None:
+        """Drive the session forward until ``target`` is the current step."""
+        rating_values = dict(
+            ratings or {"quality": 3, "natural": 2, "realistic": 4, "noticeable": 1}
+        )
+        for _ in range(20):
+            step = self.current_step()
+            if step == target:
+                return
+            if step == "consent":
+                resp = self.post_form("consent", {"agree": "yes"})
+            elif step == "screening":
+                resp = self.post_form(
+                    "screening",
+                    {"adult": "yes", "colour_vision": "yes", "animation_experience": "no"},
+                )
+            elif step == "instructions":
+                page = re.search(
+                    r'name="page" value="(\d+)"', self.get(f"/s/{self.study_id}/instructions").text
+                )
+                assert page
+                resp = self.post_form("instructions", {"page": page.group(1)})
+            elif step in ("example_walk", "example_bad", "clip_1", "clip_2"):
+                assert self.watch(step).status_code == 201
+                resp = self.post_form(step, {})
+            elif step in ("questionnaire_1", "questionnaire_2"):
+                resp = self.answer(step, rating_values)
+            elif step == "comparison":
+                resp = self.answer(step, {"looks_better": 3, "more_natural": 1})
+            else:
+                raise AssertionError(f"cannot advance from {step} to {target}")
+            assert resp.status_code in (201, 303), resp.text
+        raise AssertionError(f"did not reach {target}")
+
+
+@pytest.fixture
+def bot(client: TestClient) -> Callable[[], Bot]:
+    return lambda: Bot(client)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@dataclass
+class LiveServer:
+    settings: Settings
+    port: int
+    process: subprocess.Popen[bytes] | None = None
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    def start(self) -> None:
+        env = {
+            **os.environ,
+            "TS_DATABASE_URL": self.settings.database_url,
+            "TS_DATA_DIR": str(self.settings.data_dir),
+            "TS_SECRET_KEY": self.settings.secret_key.get_secret_value(),
+            "TS_ENVIRONMENT": "test",
+        }
+        self.process = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "uvicorn",
+                "app.main:create_app",
+                "--factory",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(self.port),
+                "--log-level",
+                "warning",
+            ],
+            cwd=ROOT,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+        )
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            if self.process.poll() is not None:
+                err = self.process.stderr.read().decode() if self.process.stderr else ""
+                raise RuntimeError(f"server exited early: {err}")
+            try:
+                if httpx.get(self.url + "/", timeout=0.5).status_code == 200:
+                    return
+            except httpx.TransportError:
+                time.sleep(0.05)
+        raise RuntimeError("server did not come up in 20 s")
+
+    def kill(self) -> None:
+        if self.process is not None and self.process.poll() is None:
+            self.process.send_signal(signal.SIGKILL)
+            self.process.wait(timeout=10)
+        self._close()
+
+    def stop(self) -> None:
+        if self.process is not None and self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait(timeout=10)
+        self._close()
+
+    def _close(self) -> None:
+        if self.process is not None and self.process.stderr is not None:
+            self.process.stderr.close()
+
+
+@pytest.fixture
+def live_server() -> Iterator[Callable[[Settings], LiveServer]]:
+    """Start uvicorn (a subprocess) for given settings; stopped at teardown."""
+    servers: list[LiveServer] = []
+
+    def start(settings: Settings) -> LiveServer:
+        server = LiveServer(settings, free_port())
+        server.start()
+        servers.append(server)
+        return server
+
+    yield start
+    for server in servers:
+        server.stop()
