@@ -3,8 +3,10 @@
 The public API (SPEC §7); everything else is importable from its module.
 """
 
+from stimuli.bvh import load_bvh, save_bvh
 from stimuli.errors import BvhError, ShapeError, StimuliError, UnknownJointError
 from stimuli.motion import Motion
+from stimuli.resample import resample
 from stimuli.roles import Role, map_roles, role_of, unmapped_joints
 from stimuli.skeleton import Skeleton
 
@@ -16,7 +18,10 @@ __all__ = [
     "Skeleton",
     "StimuliError",
     "UnknownJointError",
+    "load_bvh",
     "map_roles",
+    "resample",
     "role_of",
+    "save_bvh",
     "unmapped_joints",
 ]

@@ -32,6 +32,12 @@ class Skeleton:
         ``("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")``.
     end_sites
         ``(parent joint index, offset in metres)`` for each BVH ``End Site``, in file order.
+    euler_styles
+        Per joint how :func:`stimuli.save_bvh` writes Euler angles: ``"canonical"`` (each
+        frame as :func:`stimuli.quaternion.to_euler` returns it, in [-180, 180] degrees with
+        the middle angle in [-90, 90]) or ``"continuous"`` (the equivalent triple nearest the
+        previous frame, unwrapped). Empty means continuous for every joint.
+        :func:`stimuli.load_bvh` records what the file does, so files round-trip.
     """
 
     names: tuple[str, ...]
@@ -39,6 +45,7 @@ class Skeleton:
     offsets: FloatArray
     channels: tuple[tuple[str, ...], ...]
     end_sites: tuple[tuple[int, tuple[float, float, float]], ...] = ()
+    euler_styles: tuple[str, ...] = ()
     _index: dict[str, int] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -60,6 +67,13 @@ class Skeleton:
                     f"joint {self.names[k]!r} (index {k}) has parent {parent}: the root must "
                     f"be first with parent -1 and every parent must come before its child"
                 )
+        if self.euler_styles and (
+            len(self.euler_styles) != n or not set(self.euler_styles) <= {"canonical", "continuous"}
+        ):
+            raise ShapeError(
+                f"euler_styles must be empty or one of 'canonical'/'continuous' per joint "
+                f"({n}), got {self.euler_styles}"
+            )
         offsets.setflags(write=False)
         object.__setattr__(self, "offsets", offsets)
         object.__setattr__(self, "_index", {name: k for k, name in enumerate(self.names)})
