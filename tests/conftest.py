@@ -20,8 +20,6 @@ from typing import Any
 
 import httpx
 import pytest
-from alembic import command
-from alembic.config import Config
 from sqlalchemy import func, select
 
 from app import models
@@ -33,6 +31,7 @@ with warnings.catch_warnings():
 from app.db import make_engine, make_sessionmaker
 from app.main import create_app
 from app.security import TOKEN_COOKIE
+from app.schema import upgrade_database
 from app.seeding import seed_study
 from app.settings import Settings
 from app.stimulus_set import CLIP_NAMES, StimulusSet
@@ -41,13 +40,6 @@ from app.study_file import StudyConfig, load_study
 ROOT = Path(__file__).resolve().parent.parent
 TEST_SECRET = "test-secret-0123456789abcdef0123456789"
 CLIP_FRAMES = 6
-
-
-def alembic_config(settings: Settings) -> Config:
-    cfg = Config(str(ROOT / "alembic.ini"))
-    cfg.attributes["settings"] = settings
-    cfg.attributes["configure_logger"] = False
-    return cfg
 
 
 def fake_stimulus_set(config: StudyConfig, clip_ids: Mapping[str, str]) -> StimulusSet:
@@ -76,7 +68,7 @@ def fake_stimulus_set(config: StudyConfig, clip_ids: Mapping[str, str]) -> Stimu
 
 def prepare_database(settings: Settings) -> StudyConfig:
     """Migrate ``settings``' database to head and seed the demo study with fake clips."""
-    command.upgrade(alembic_config(settings), "head")
+    upgrade_database(settings)
     config = load_study(settings.study_file)
     engine = make_engine(settings)
     try:

@@ -22,3 +22,224 @@ def test_full_run_reaches_completion_code(
     assert c["responses"] == 10
     assert c["screening_answers"] == 3
     assert c["playbacks"] == 4
+
+
+def test_reload_back_and_second_tab_land_on_current_step(bot: Callable[[], Any]) -> None:
+    b = bot()
+    b.start(participant="tabs")
+    b.advance_to("instructions")
+    for old in ("consent", "screening", "done", "comparison"):
+        resp = b.get(f"/s/demo/{old}")
+        assert resp.status_code == 303
+        assert resp.headers["location"] == "/s/demo/instructions"
+    # a stale consent form posted from another tab changes nothing
+    resp = b.post_form("consent", {"agree": "yes"})
+    assert resp.headers["location"] == "/s/demo/instructions"
+    assert b.current_step() == "instructions"
+    # restarting from the link in the same browser resumes
+    resp = b.start(participant="tabs")
+    assert resp.status_code == 303
+    assert resp.headers["location"] == "/s/demo/instructions"
+
+
+def test_instruction_pages_advance_one_by_one(bot: Callable[[], Any]) -> None:
+    b = bot()
+    b.start()
+    b.advance_to("instructions")
+    assert "What you will see" in b.get("/s/demo/instructions").text
+    b.post_form("instructions", {"page": "0"})
+    assert "What to look for" in b.get("/s/demo/instructions").text
+    b.post_form("instructions", {"page": "0"})  # stale second submit: no skip
+    assert b.current_step() == "instructions"
+    b.post_form("instructions", {"page": "1"})
+    assert b.current_step() == "example_walk"
+
+
+def test_label_in_use_elsewhere_or_completed_is_refused(
+    bot: Callable[[], Any], counts: Callable[[], dict[str, int]]
+) -> None:
+    first = bot()
+    first.start(PROLIFIC_PID="dup-1")
+    before = counts()
+    other = bot()
+    resp = other.start(PROLIFIC_PID="dup-1")
+    assert resp.status_code == 409
+    assert "IN_PROGRESS_ELSEWHERE" in resp.text
+    assert "transition-study@example.org" in resp.text
+    assert counts() == before
+    first.advance_to("done")
+    resp = bot().start(PROLIFIC_PID="dup-1")
+    assert resp.status_code == 409
+    assert "ALREADY_COMPLETED" in resp.text
+
+
+def test_screening_exclusion_ends_politely_and_is_recorded(
+    bot: Callable[[], Any], seeded: Any
+) -> None:
+    b = bot()
+    b.start(participant="excl")
+    b.advance_to("screening")
+    resp = b.post_form(
+        "screening", {"adult": "yes", "colour_vision": "no", "animation_experience": "no"}
+    )
+    assert resp.headers["location"] == "/s/demo/excluded"
+    page = b.get("/s/demo/excluded")
+    assert page.status_code == 200
+    assert "not a match" in page.text
+    assert b.get("/s/demo/clip_1").headers["location"] == "/s/demo/excluded"
+    from app.export import participant_rows
+    from app.db import make_engine, make_sessionmaker
+
+    engine = make_engine(seeded)
+    with make_sessionmaker(engine)() as session:
+        (row,) = participant_rows(session, "demo")
+    engine.dispose()
+    assert row["status"] == "excluded"
+    assert row["exclusion_reason"] == "screening: colour_vision=no"
+    assert row["screening_colour_vision"] == "no"
+    assert bot().start(participant="excl").status_code == 409
+
+
+def test_incomplete_screening_and_consent_are_refused(
+    bot: Callable[[], Any], counts: Callable[[], dict[str, int]]
+) -> None:
+    b = bot()
+    b.start()
+    before = counts()
+    resp = b.post_form("consent", {})
+    assert resp.status_code == 422
+    assert "INVALID_RESPONSE" in resp.text
+    b.post_form("consent", {"agree": "yes"})
+    before = counts()
+    resp = b.post_form("screening", {"adult": "maybe"})
+    assert resp.status_code == 422
+    assert counts() == before
+    assert b.current_step() == "screening"
+
+
+def test_html_errors_are_friendly_pages(
+    client: Any, bot: Callable[[], Any], counts: Callable[[], dict[str, int]]
+) -> None:
+    resp = client.get("/s/demo/consent")
+    assert resp.status_code == 403
+    assert resp.headers["content-type"].startswith("text/html")
+    assert "NO_SESSION" in resp.text
+    assert "transition-study@example.org" in resp.text
+    b = bot()
+    b.start()
+    before = counts()
+    assert b.get("/s/demo/nonsense").status_code == 404
+    assert "UNKNOWN_STEP" in b.get("/s/demo/nonsense").text
+    assert b.post_form("nonsense", {}).status_code == 404
+    forged = client.get("/s/demo/consent", headers={"x-participant-token": "abc.def"})
+    assert forged.status_code == 403
+    assert "INVALID_TOKEN" in forged.text
+    assert client.get("/s/nostudy/start").status_code == 404
+    assert "UNKNOWN_STUDY" in client.get("/s/nostudy/start").text
+    assert b.get("/s/other/consent").status_code == 403
+    bad_link = client.get("/s/demo/start", params={"PROLIFIC_PID": "<script>"})
+    assert bad_link.status_code == 422
+    assert "<script>" not in bad_link.text
+    assert counts() == before
+
+
+def test_token_of_a_deleted_participant_is_404(client: Any) -> None:
+    from app.security import make_token
+    from app.settings import Settings
+
+    settings: Settings = client.app.state.settings
+    token = make_token(settings, "p_ffffffffffffffff", "nonce")
+    resp = client.get("/api/clips/x", headers={"x-participant-token": token})
+    assert resp.status_code == 404
+    assert resp.json()["type"] == "/problems/unknown-participant"
+
+
+def test_clips_are_served_only_at_or_after_their_step(bot: Callable[[], Any]) -> None:
+    b = bot()
+    b.start()
+    b.advance_to("example_walk")
+    walk = b.clip_id("example_walk")
+    resp = b.get(f"/api/clips/{walk}")
+    assert resp.status_code == 200
+    clip = resp.json()
+    assert clip["clip_id"] == walk
+    assert clip["format"] == "transition-study/player-clip"
+    assert not {"i", "j", "cut_frame", "cost", "cost_function"} & set(clip)
+    assert resp.headers["cache-control"] == "private, no-store"
+    b.advance_to("clip_1")
+    first = b.clip_id("clip_1")
+    assert b.get(f"/api/clips/{first}").status_code == 200
+    assert b.get(f"/api/clips/{walk}").status_code == 200  # passed: still allowed
+    b.advance_to("clip_2")
+    second = b.clip_id("clip_2")
+    # a fresh participant at example_walk cannot fetch either sequence clip
+    other = bot()
+    other.start()
+    other.advance_to("example_walk")
+    for clip_id in (first, second, "c_doesnotexist"):
+        resp = other.get(f"/api/clips/{clip_id}")
+        assert resp.status_code == 404
+        assert resp.json()["type"] == "/problems/unknown-clip"
+    assert "original" not in first and "optimized" not in first
+
+
+def test_clip_step_needs_one_complete_playthrough(
+    bot: Callable[[], Any], counts: Callable[[], dict[str, int]]
+) -> None:
+    b = bot()
+    b.start()
+    b.advance_to("example_walk")
+    before = counts()
+    resp = b.post_form("example_walk", {})
+    assert resp.status_code == 409
+    assert "CLIP_NOT_WATCHED" in resp.text
+    assert counts() == before
+    clip = b.clip_id("example_walk")
+    body = {
+        "clip_id": clip,
+        "frames_drawn": 2,
+        "frames_dropped": 0,
+        "started_at": "2026-01-01T10:00:10Z",
+        "ended_at": "2026-01-01T10:00:11Z",
+    }
+    partial = b.post_json("/api/playback", body, key="partial-0001")
+    assert partial.status_code == 201
+    assert partial.json() == {**partial.json(), "complete": False, "can_continue": False}
+    assert b.post_form("example_walk", {}).status_code == 409
+    assert b.watch("example_walk").json()["can_continue"] is True
+    assert b.post_form("example_walk", {}).headers["location"] == "/s/demo/example_bad"
+
+
+def test_playback_records_are_idempotent_and_replays_refused(
+    bot: Callable[[], Any], counts: Callable[[], dict[str, int]]
+) -> None:
+    b = bot()
+    b.start()
+    b.advance_to("example_walk")
+    first = b.watch("example_walk")
+    again = b.watch("example_walk")  # same key, same body
+    assert first.status_code == again.status_code == 201
+    assert (
+        first.json()
+        == again.json()
+        == {"playback_id": first.json()["playback_id"], "complete": True, "can_continue": True}
+    )
+    before = counts()
+    clip = b.clip_id("example_walk")
+    body = {
+        "clip_id": clip,
+        "frames_drawn": 6,
+        "frames_dropped": 0,
+        "started_at": "2026-01-01T10:00:10Z",
+        "ended_at": "2026-01-01T10:00:16Z",
+    }
+    resp = b.post_json("/api/playback", body, key="replay-0001")
+    assert resp.status_code == 409
+    assert resp.json()["type"] == "/problems/replays-not-allowed"
+    wrong = b.post_json("/api/playback", {**body, "frames_drawn": "six"}, key="replay-0002")
+    assert wrong.status_code == 422
+    naive = b.post_json(
+        "/api/playback", {**body, "started_at": "2026-01-01T10:00:10"}, key="replay-0003"
+    )
+    assert naive.status_code == 422
+    assert counts() == before

@@ -1,0 +1,73 @@
+"""``transition-study run``: migrate, seed the demo study if absent, print the link, serve."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from typing import Any
+
+from app.db import make_engine, make_sessionmaker
+from app.schema import upgrade_database
+from app.seeding import seed_study
+from app.settings import get_settings
+from app.study_file import StudyFileError, load_study
+
+logger = logging.getLogger(__name__)
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "run",
+        help="serve the participant study (migrates and seeds the demo study first)",
+        description=(
+            "Run `alembic upgrade head` on TS_DATABASE_URL, seed the study of TS_STUDY_FILE "
+            "(default: the packaged paper protocol) with generated stimuli if it is absent, "
+            "print the participant link and serve with uvicorn."
+        ),
+    )
+    parser.add_argument(
+        "--host", default="127.0.0.1", help="interface to bind (default %(default)s)"
+    )
+    parser.add_argument("--port", type=int, default=8000, help="port (default %(default)s)")
+    parser.add_argument("--no-seed", action="store_true", help="do not create the study if absent")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    settings = get_settings()
+    try:
+        config = load_study(settings.study_file)
+    except StudyFileError as exc:
+        sys.stderr.write(f"transition-study run: {exc}\n")
+        return 2
+    upgrade_database(settings)
+    if not args.no_seed:
+        engine = make_engine(settings)
+        try:
+            with make_sessionmaker(engine)() as session:
+                _, created = seed_study(session, settings, config, source_path=settings.study_file)
+        except (ImportError, AttributeError) as exc:
+            sys.stderr.write(
+                "transition-study run: the motion library cannot build the demo clips yet "
+                f"({exc}); seed later or run with --no-seed\n"
+            )
+            return 2
+        finally:
+            engine.dispose()
+        if created:
+            logger.info("seeded study %r with generated clips", config.id)
+    base = f"http://{args.host}:{args.port}"
+    sys.stdout.write(
+        f"\nParticipant link:  {base}/s/{config.id}/start?participant=YOUR-LABEL\n"
+        f"Prolific link:     {base}/s/{config.id}/start?PROLIFIC_PID={{{{%PROLIFIC_PID%}}}}"
+        "&STUDY_ID={{%STUDY_ID%}}&SESSION_ID={{%SESSION_ID%}}\n"
+        f"Anonymous link:    {base}/s/{config.id}/start\n"
+        "There is no experimenter dashboard yet: export the data with\n"
+        f"  transition-study export --format csv out/ --study {config.id}\n\n"
+    )
+    sys.stdout.flush()
+    import uvicorn
+
+    uvicorn.run("app.main:create_app", factory=True, host=args.host, port=args.port)
+    return 0
