@@ -158,24 +158,24 @@ def paired_effect(after: npt.ArrayLike, before: npt.ArrayLike, level: float = 0.
     df = n - 1
 
     def cdf(nc: float) -> float:
-        return float(stats.nct.cdf(t_obs, df, nc))
+        value = float(stats.nct.cdf(t_obs, df, nc))
+        if np.isnan(value):  # far tails, where scipy's series can fail
+            return 0.0 if nc > t_obs else 1.0
+        return value
 
     upper_tail, lower_tail = (1 + level) / 2, (1 - level) / 2
-    span = abs(t_obs) + 10.0
-    nc_lo = float(
-        optimize.brentq(lambda nc: cdf(nc) - upper_tail, -span - 10, span + 10, xtol=1e-12)
-    )
-    nc_hi = float(
-        optimize.brentq(lambda nc: cdf(nc) - lower_tail, -span - 10, span + 10, xtol=1e-12)
-    )
+    width = 8.0 * (1.0 + abs(t_obs) / np.sqrt(2.0 * df)) + 2.0
+    a, b = t_obs - width, t_obs + width
+    nc_lo = float(optimize.brentq(lambda nc: cdf(nc) - upper_tail, a, b, xtol=1e-12))
+    nc_hi = float(optimize.brentq(lambda nc: cdf(nc) - lower_tail, a, b, xtol=1e-12))
     return PairedEffect(
         n=n,
         mean_diff=mean,
         sd_diff=sd,
-        ci_low=mean - tcrit * se,
-        ci_high=mean + tcrit * se,
+        ci_low=float(mean - tcrit * se),
+        ci_high=float(mean + tcrit * se),
         d_z=dz,
-        d_z_low=nc_lo / np.sqrt(n),
-        d_z_high=nc_hi / np.sqrt(n),
+        d_z_low=float(nc_lo / np.sqrt(n)),
+        d_z_high=float(nc_hi / np.sqrt(n)),
         level=level,
     )

@@ -34,7 +34,7 @@ def holm(pvalues: npt.ArrayLike) -> npt.NDArray[np.float64]:
     ok = ~np.isnan(p)
     if ((p[ok] < 0) | (p[ok] > 1)).any():
         raise AnalysisError(
-            f"p-values must lie in [0, 1], got {sorted(p[ok][(p[ok] < 0) | (p[ok] > 1)])}"
+            f"p-values must lie in [0, 1], got {sorted(p[ok][(p[ok] < 0) | (p[ok] > 1)].tolist())}"
         )
     out = np.full_like(p, np.nan)
     q = p[ok]
