@@ -457,7 +457,7 @@ def anova(
     --------
     >>> df = pd.DataFrame({"y": [1.0, 2.0, 3.0, 5.0, 6.0, 8.0], "g": list("aaabbb")})
     >>> round(float(anova(df, "y", between="g").loc[0, "F"]), 4)
-    15.125
+    16.9
     """
     if ss_type not in (2, 3):
         raise AnalysisError(f"ss_type must be 2 or 3, got {ss_type!r}")
