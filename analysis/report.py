@@ -254,7 +254,9 @@ def _likert_plot(result: StudyAnalysis) -> Figure:
     ax.set_yticks(y, labels)
     ax.invert_yaxis()
     ax.set_xlabel("% of responses (left of 0: below midpoint 2; right: above)")
-    ax.legend(title="rating", ncols=5, fontsize="small", loc="lower right")
+    ax.legend(
+        title="rating", ncols=5, fontsize="small", loc="upper center", bbox_to_anchor=(0.5, -0.14)
+    )
     ax.set_title("Response distributions (diverging at the midpoint)")
     return fig
 
