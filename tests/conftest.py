@@ -23,19 +23,19 @@ import pytest
 from sqlalchemy import func, select
 
 from app import models
+from app.db import make_engine, make_sessionmaker
+from app.main import create_app
+from app.schema import upgrade_database
+from app.security import TOKEN_COOKIE
+from app.seeding import seed_study
+from app.settings import Settings
+from app.stimulus_set import CLIP_NAMES, StimulusSet
+from app.study_file import StudyConfig, load_study
 
 with warnings.catch_warnings():
     # Starlette 1.x prefers the httpx2 package; until it is a dev dependency, httpx works.
     warnings.simplefilter("ignore")
     from fastapi.testclient import TestClient
-from app.db import make_engine, make_sessionmaker
-from app.main import create_app
-from app.security import TOKEN_COOKIE
-from app.schema import upgrade_database
-from app.seeding import seed_study
-from app.settings import Settings
-from app.stimulus_set import CLIP_NAMES, StimulusSet
-from app.study_file import StudyConfig, load_study
 
 ROOT = Path(__file__).resolve().parent.parent
 TEST_SECRET = "test-secret-0123456789abcdef0123456789"
@@ -351,3 +351,63 @@ def live_server() -> Iterator[Callable[[Settings], LiveServer]]:
     yield start
     for server in servers:
         server.stop()
+
+
+def group_sizes(settings: Settings, study_id: str = "demo") -> dict[int, int]:
+    engine = make_engine(settings)
+    try:
+        with make_sessionmaker(engine)() as session:
+            rows = session.execute(
+                select(models.Participant.group, func.count())
+                .where(models.Participant.study_id == study_id)
+                .group_by(models.Participant.group)
+            ).all()
+            return {int(g): int(n) for g, n in rows}
+    finally:
+        engine.dispose()
+
+
+def simultaneous_arrivals(base_url: str, n: int, prefix: str) -> list[int]:
+    """``n`` threads open the study link at the same moment; returns their status codes."""
+    import threading
+
+    barrier = threading.Barrier(n)
+    statuses: list[int] = [0] * n
+
+    limits = httpx.Limits(max_connections=n, max_keepalive_connections=n)
+    with httpx.Client(base_url=base_url, timeout=60, limits=limits) as http:
+
+        def arrive(k: int) -> None:
+            barrier.wait()
+            statuses[k] = http.get(
+                "/s/demo/start", params={"participant": f"{prefix}-{k}"}
+            ).status_code
+
+        threads = [threading.Thread(target=arrive, args=(k,)) for k in range(n)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    return statuses
+
+
+@pytest.fixture
+def arrivals() -> Callable[[str, int, str], list[int]]:
+    return simultaneous_arrivals
+
+
+@pytest.fixture
+def sizes() -> Callable[[Settings], dict[int, int]]:
+    return group_sizes
+
+
+@pytest.fixture
+def make_bot() -> Callable[[TestClient | httpx.Client], Bot]:
+    """A scripted participant on any client (TestClient or httpx against a live server)."""
+    return lambda http: Bot(http)
+
+
+@pytest.fixture
+def app_client() -> Callable[[Settings], TestClient]:
+    """An in-process client for given settings (use it as a context manager)."""
+    return lambda s: TestClient(create_app(s), follow_redirects=False)

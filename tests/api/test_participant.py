@@ -87,8 +87,8 @@ def test_screening_exclusion_ends_politely_and_is_recorded(
     assert page.status_code == 200
     assert "not a match" in page.text
     assert b.get("/s/demo/clip_1").headers["location"] == "/s/demo/excluded"
-    from app.export import participant_rows
     from app.db import make_engine, make_sessionmaker
+    from app.export import participant_rows
 
     engine = make_engine(seeded)
     with make_sessionmaker(engine)() as session:
@@ -180,7 +180,8 @@ def test_clips_are_served_only_at_or_after_their_step(bot: Callable[[], Any]) ->
         resp = other.get(f"/api/clips/{clip_id}")
         assert resp.status_code == 404
         assert resp.json()["type"] == "/problems/unknown-clip"
-    assert "original" not in first and "optimized" not in first
+    assert "original" not in first
+    assert "optimized" not in first
 
 
 def test_clip_step_needs_one_complete_playthrough(
