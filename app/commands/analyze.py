@@ -1,0 +1,68 @@
+"""``transition-study analyze``: the ANOVA report on an exported responses table."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import analysis
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``analyze`` sub-command."""
+    p = subparsers.add_parser(
+        "analyze",
+        aliases=["analyse"],
+        help="ANOVA report (paper's 2x2 and the correct mixed design) on exported responses",
+        description=(
+            "Read an exported responses table (CSV or JSON, the columns of SPEC §6), print the "
+            "key tables (design, Table-2 descriptives, mixed ANOVA, the paper's between-subjects "
+            "ANOVA, Holm-corrected p) and optionally write a self-contained HTML report and a "
+            "JSON file with every number."
+        ),
+    )
+    p.add_argument("responses", type=Path, help="responses.csv or responses.json from `export`")
+    p.add_argument(
+        "--item",
+        action="append",
+        dest="items",
+        metavar="ITEM",
+        help="analyse only this item (repeatable; default: every item in the table)",
+    )
+    p.add_argument(
+        "--primary",
+        metavar="ITEM",
+        default=None,
+        help="the declared primary item (default: realistic, the paper's significant one)",
+    )
+    p.add_argument("--report", type=Path, metavar="OUT.html", help="write the HTML report here")
+    p.add_argument("--json", type=Path, metavar="OUT.json", help="write every number as JSON")
+    p.add_argument(
+        "--drop-incomplete",
+        action="store_true",
+        help="leave out participants who did not answer every item (they are listed)",
+    )
+    p.set_defaults(handler=run_analyze)
+
+
+def run_analyze(args: argparse.Namespace) -> int:
+    """Run the analysis; exit 2 with a one-line message on a bad table."""
+    try:
+        df = analysis.load_responses(args.responses, require_complete=not args.drop_incomplete)
+        result = analysis.analyze(
+            df, items=args.items, primary=args.primary, drop_incomplete=args.drop_incomplete
+        )
+        sys.stdout.write(analysis.main_tables_text(result) + "\n")
+        if args.report is not None or args.json is not None:
+            html_path = args.report or args.json.with_suffix(".html")
+            files = analysis.render_report(
+                result, html_path, json_path=args.json, source=str(args.responses)
+            )
+            sys.stdout.write(f"report: {files.html_path}\n")
+            if files.json_path is not None:
+                sys.stdout.write(f"numbers: {files.json_path}\n")
+    except analysis.AnalysisError as exc:
+        sys.stderr.write(f"transition-study analyze: error: {exc}\n")
+        return 2
+    return 0

@@ -1,0 +1,53 @@
+"""``transition-study analyze`` on a simulated export: tables printed, report written."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import analysis
+from app.cli import main
+
+
+def test_analyze_prints_tables_and_writes_report(tmp_path: Path, capsys) -> None:
+    csv = tmp_path / "responses.csv"
+    analysis.simulate_responses(26, seed=3).to_csv(csv, index=False)
+    html, js = tmp_path / "report.html", tmp_path / "report.json"
+    status = main(
+        ["analyze", str(csv), "--item", "realistic", "--report", str(html), "--json", str(js)]
+    )
+    out = capsys.readouterr().out
+    assert status == 0
+    assert "Mixed-design ANOVA" in out
+    assert "Paper's analysis" in out
+    assert "item 'realistic'" in out
+    assert "item 'quality'" not in out
+    assert html.read_text(encoding="utf-8").count("data:image/png;base64,") >= 4
+    assert '"realistic"' in js.read_text(encoding="utf-8")
+
+
+def test_bad_table_is_one_line_and_exit_2(tmp_path: Path, capsys) -> None:
+    csv = tmp_path / "responses.csv"
+    df = analysis.simulate_responses(26, seed=3)
+    df.loc[0, "rating"] = 5
+    df.to_csv(csv, index=False)
+    assert main(["analyze", str(csv)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("transition-study analyze: error:")
+    assert err.count("\n") == 1
+    assert "5" in err
+
+
+def test_missing_file_is_a_clear_error(tmp_path: Path, capsys) -> None:
+    assert main(["analyze", str(tmp_path / "nope.csv")]) == 2
+    assert "nope.csv" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("flag", ["--help"])
+def test_help_lists_the_options(flag: str, capsys) -> None:
+    with pytest.raises(SystemExit):
+        main(["analyze", flag])
+    out = capsys.readouterr().out
+    for option in ("--item", "--primary", "--report", "--json", "--drop-incomplete"):
+        assert option in out
