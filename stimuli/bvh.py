@@ -633,7 +633,8 @@ def save_bvh(motion: Motion, path: str | os.PathLike[str] | None = None) -> str:
         The motion. Lengths are written in file units (metres / ``motion.unit_m``);
         rotations as the Euler channels of each joint (see :func:`euler_channels` for which
         of the equivalent angle triples is written); ``Frame Time`` is ``1 / fps``. Numbers
-        have 12 significant digits (``format(x, ".12g")``).
+        have 12 significant digits (``format(x, ".12g")``: 5e-10 degrees or better below
+        1000 degrees; the files stay free of conversion noise).
     path
         Where to write the file (UTF-8, ``\\n`` line ends); ``None`` only returns the text.
 

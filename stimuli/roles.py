@@ -161,7 +161,7 @@ _SIDED: dict[str, str] = {
 }
 
 _FINGER_RE = re.compile(
-    r"^(?:(?P<side>left|right|l|r))?(?:thumb|index|mid|middle|ring|pinky|finger)\d*"
+    r"^(?:(?P<side>left|right|l|r))?(?:hand)?(?:thumb|index|mid|middle|ring|pinky|finger)\d*"
     r"(?:(?P<suffix>l|r))?$"
 )
 _PREFIX_RE = re.compile(r"^(?:mixamorig\d*:|bip\d*\s*|.*:)", re.IGNORECASE)
