@@ -1,0 +1,115 @@
+"""``transition-study export``: SPEC §6 tables exactly, the codebook, no recruiter ids."""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from app.cli import main
+from app.export import RESPONSE_COLUMNS
+from app.settings import Settings, get_settings
+
+
+@pytest.fixture
+def exported(
+    seeded: Settings, bot: Callable[[], Any], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> Callable[[str], Path]:
+    for k in range(2):
+        b = bot()
+        b.start(PROLIFIC_PID=f"PROLIFIC-SECRET-{k}", STUDY_ID="st", SESSION_ID="se")
+        b.advance_to("done")
+    half = bot()
+    half.start(participant="halfway-label")
+    half.advance_to("clip_2")
+    monkeypatch.setenv("TS_DATABASE_URL", seeded.database_url)
+    monkeypatch.setenv("TS_SECRET_KEY", seeded.secret_key.get_secret_value())
+    monkeypatch.setenv("TS_DATA_DIR", str(seeded.data_dir))
+
+    def run(fmt: str) -> Path:
+        out = tmp_path / f"out-{fmt}"
+        get_settings.cache_clear()
+        try:
+            assert main(["export", "--format", fmt, str(out), "--study", "demo"]) == 0
+        finally:
+            get_settings.cache_clear()
+        return out
+
+    return run
+
+
+def _csv(path: Path) -> list[dict[str, str]]:
+    with path.open(encoding="utf-8", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_csv_responses_have_exactly_the_spec_columns(exported: Callable[[str], Path]) -> None:
+    out = exported("csv")
+    rows = _csv(out / "responses.csv")
+    header = next(csv.reader((out / "responses.csv").open(encoding="utf-8")))
+    assert header == [c.name for c in RESPONSE_COLUMNS]
+    assert len(rows) == 2 * 10 + 4
+    comparison = [r for r in rows if r["item_kind"] == "comparison"]
+    assert all(r["position"] == "" and r["stimulus_id"] == "" for r in comparison)
+    ratings = [r for r in rows if r["item_kind"] == "rating"]
+    assert {r["cost_function"] for r in ratings} == {"original", "optimized"}
+    assert {r["stimulus_id"] for r in ratings} == {"dance-original", "dance-optimized"}
+    assert all(r["answered_at"].endswith("Z") for r in rows)
+    for r in comparison:
+        raw, coded = int(r["rating_raw"]), int(r["rating"])
+        assert coded == (raw if r["order"] == "original_first" else 4 - raw)
+
+
+def test_analysis_accepts_the_export(exported: Callable[[str], Path]) -> None:
+    schema = pytest.importorskip("analysis.schema")
+    assert tuple(c.name for c in RESPONSE_COLUMNS) == tuple(schema.COLUMNS)
+    out = exported("csv")
+    rows = _csv(out / "responses.csv")
+    done = {r["participant_id"] for r in rows if r["item_kind"] == "comparison"}
+    complete = out / "complete.csv"
+    with complete.open("w", encoding="utf-8", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(schema.COLUMNS))
+        writer.writeheader()
+        writer.writerows(r for r in rows if r["participant_id"] in done)
+    df = schema.load_responses(complete)
+    assert len(df) == 20
+
+
+def test_participants_table_and_codebook(exported: Callable[[str], Path]) -> None:
+    out = exported("json")
+    participants = json.loads((out / "participants.json").read_text(encoding="utf-8"))
+    responses = json.loads((out / "responses.json").read_text(encoding="utf-8"))
+    assert len(responses) == 24
+    assert sorted(p["status"] for p in participants) == ["completed"] * 2 + ["in_progress"]
+    everything = json.dumps(participants) + json.dumps(responses)
+    for raw in ("PROLIFIC-SECRET", "halfway-label", '"st"', '"se"'):
+        assert raw not in everything
+    done = next(p for p in participants if p["status"] == "completed")
+    assert len(done["recruiter_label_hash"]) == 64
+    assert done["clip_1_frames_drawn"] == 6
+    assert done["clip_1_plays"] == 1
+    assert done["screening_adult"] == "yes"
+    assert done["screen_width"] == 1920
+    book = json.loads((out / "codebook.json").read_text(encoding="utf-8"))
+    assert [c["name"] for c in book["tables"]["responses"]] == [c.name for c in RESPONSE_COLUMNS]
+    assert set(participants[0]) == {c["name"] for c in book["tables"]["participants"]}
+    assert book["study"]["id"] == "demo"
+    md = (out / "codebook.md").read_text(encoding="utf-8")
+    assert "| `rating_raw` |" in md
+    assert "`recruiter_label_hash`" in md
+
+
+def test_export_of_an_unknown_study_fails_clearly(
+    exported: Callable[[str], Path], capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    del exported
+    get_settings.cache_clear()
+    try:
+        assert main(["export", str(tmp_path / "x"), "--study", "nope"]) == 2
+    finally:
+        get_settings.cache_clear()
+    assert "there is no study 'nope'" in capsys.readouterr().err

@@ -1,0 +1,74 @@
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from app.settings import PACKAGED_DEMO_STUDY
+from app.study_file import StudyFileError, load_study, parse_study
+
+
+def _demo() -> dict[str, Any]:
+    return tomllib.loads(PACKAGED_DEMO_STUDY.read_text(encoding="utf-8"))
+
+
+def test_demo_is_the_paper_protocol() -> None:
+    config = load_study(PACKAGED_DEMO_STUDY)
+    assert [i.id for i in config.items] == [
+        "quality",
+        "natural",
+        "realistic",
+        "noticeable",
+        "looks_better",
+        "more_natural",
+    ]
+    assert [i.id for i in config.comparison_items] == ["looks_better", "more_natural"]
+    assert all(len(i.anchors) == 5 for i in config.items)
+    assert config.comparison_items[0].anchors[0] == "much worse"
+    assert config.comparison_items[0].anchors[-1] == "much better"
+    assert {q.id for q in config.screening} == {"adult", "colour_vision", "animation_experience"}
+    assert config.order_of(1) == "original_first"
+    assert config.order_of(2) == "optimized_first"
+    assert config.replays_allowed is False
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda d: d["groups"][1].update(order="original_first"), "groups must cover both orders"),
+        (lambda d: d["groups"][1].update(number=1), "numbered 1 and 2"),
+        (
+            lambda d: d["screening"][0].update(exclude_if=["nope"]),
+            "exclude_if of screening question 'adult'",
+        ),
+        (lambda d: d["completion"].update(redirect_url="https://example.org/x"), "exactly one of"),
+        (lambda d: d["items"][0].update(anchors=["a", "b"]), "items.0.anchors"),
+        (lambda d: d["items"][0].update(kind="scale"), "items.0.kind"),
+        (lambda d: d.pop("contact"), "contact: Field required"),
+        (lambda d: d.update(abandonment_timeout_minutes=0), "abandonment_timeout_minutes"),
+        (lambda d: d["pairs"].append(dict(d["pairs"][0])), "pairs: List should have at most 1"),
+        (lambda d: d["items"].append(dict(d["items"][0])), "repeated: ['quality']"),
+        (lambda d: d.update(colour="red"), "colour: Extra inputs are not permitted"),
+        (
+            lambda d: d.update(items=[i for i in d["items"] if i["kind"] == "rating"]),
+            "one 'rating' and one 'comparison'",
+        ),
+    ],
+)
+def test_errors_name_the_field(change: Any, message: str) -> None:
+    data = _demo()
+    change(data)
+    with pytest.raises(StudyFileError, match="invalid study file") as info:
+        parse_study(data, source="demo.toml")
+    assert message in str(info.value)
+
+
+def test_file_errors(tmp_path: Path) -> None:
+    with pytest.raises(StudyFileError, match="study file not found"):
+        load_study(tmp_path / "missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("id = [", encoding="utf-8")
+    with pytest.raises(StudyFileError, match="not valid TOML"):
+        load_study(bad)
