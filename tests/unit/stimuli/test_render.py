@@ -1,0 +1,82 @@
+"""Stick-figure PNGs: valid images, sizes follow the frame count, files written, errors."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from stimuli.errors import StimuliError
+from stimuli.motion import Motion
+from stimuli.render import render_cut, render_frames
+from stimuli.synthetic import synthetic_motion
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def walk() -> Motion:
+    return synthetic_motion("walk", seed=0, duration_s=2.0)
+
+
+def _image(data: bytes) -> Image.Image:
+    return Image.open(io.BytesIO(data))
+
+
+def test_panels_png_grows_with_the_number_of_frames(walk: Motion) -> None:
+    one = _image(render_frames(walk, [0]))
+    four = _image(render_frames(walk, [0, 5, 10, 15]))
+    assert one.format == four.format == "PNG"
+    assert four.size[0] > 2.5 * one.size[0] * 0.9
+    # something is drawn: not a blank canvas
+    pixels = np.asarray(four.convert("L"))
+    assert pixels.min() < 100 and (pixels < 250).mean() > 0.01
+
+
+@pytest.mark.parametrize("view", ["side", "front", "three_quarter", 30.0])
+def test_views_and_path(walk: Motion, tmp_path: Path, view: str | float) -> None:
+    out = tmp_path / "poses.png"
+    data = render_frames(walk, [0, 10], out, title="t", view=view)  # type: ignore[arg-type]
+    assert data.startswith(PNG_MAGIC)
+    assert out.read_bytes() == data
+
+
+def test_strip_layout(walk: Motion) -> None:
+    data = render_frames(walk, list(range(0, 60, 6)), layout="strip")
+    assert _image(data).size[0] > 300
+
+
+def test_render_cut_marks_frames_around_the_cut(tmp_path: Path) -> None:
+    m = synthetic_motion("walk", seed=1, duration_s=6.0)
+    path = tmp_path / "cut.png"
+    data = render_cut(m, 90, path)
+    assert data.startswith(PNG_MAGIC) and path.exists()
+    img = np.asarray(_image(data).convert("RGB")).astype(int)
+    tint = (np.abs(img - np.array([255, 243, 224])).sum(axis=2) < 6).mean()
+    assert tint > 0.05  # the panels from the cut on are tinted
+
+
+@pytest.mark.parametrize(
+    ("frames", "match"),
+    [([], "at least one frame"), ([0, 60], r"frames \[60\] are outside"), ([-1], "outside")],
+)
+def test_bad_frames(walk: Motion, frames: list[int], match: str) -> None:
+    with pytest.raises(StimuliError, match=match):
+        render_frames(walk, frames)
+
+
+def test_bad_view_and_layout(walk: Motion) -> None:
+    with pytest.raises(StimuliError, match="view must be one of"):
+        render_frames(walk, [0], view="top")  # type: ignore[arg-type]
+    with pytest.raises(StimuliError, match="layout must be"):
+        render_frames(walk, [0], layout="grid")  # type: ignore[arg-type]
+
+
+def test_bad_cut(walk: Motion) -> None:
+    with pytest.raises(StimuliError, match="cut_frame 0 must be inside"):
+        render_cut(walk, 0)
+    with pytest.raises(StimuliError, match="at least 1"):
+        render_cut(walk, 30, before=0)
