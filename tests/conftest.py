@@ -411,3 +411,14 @@ def make_bot() -> Callable[[TestClient | httpx.Client], Bot]:
 def app_client() -> Callable[[Settings], TestClient]:
     """An in-process client for given settings (use it as a context manager)."""
     return lambda s: TestClient(create_app(s), follow_redirects=False)
+
+
+@pytest.fixture
+def prepare_db() -> Callable[[Settings], StudyConfig]:
+    """Migrate a database to head and seed the demo study with the hand-made clips."""
+    return prepare_database
+
+
+@pytest.fixture
+def count_rows() -> Callable[[Settings], dict[str, int]]:
+    return row_counts

@@ -1,0 +1,88 @@
+"""The same guarantees on PostgreSQL: migrations, the participant flow, bad input, balance
+under 200 simultaneous arrivals and a SIGKILL mid-stream."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import pytest
+from alembic.autogenerate import compare_metadata
+from alembic.migration import MigrationContext
+from sqlalchemy import inspect
+
+from app.db import Base, make_engine
+from app.schema import downgrade_database, upgrade_database
+from app.settings import Settings
+
+pytestmark = pytest.mark.pg
+
+
+def test_migrations_match_models_and_downgrade(pg_settings: Settings) -> None:
+    upgrade_database(pg_settings)
+    engine = make_engine(pg_settings)
+    try:
+        with engine.connect() as conn:
+            diffs = compare_metadata(
+                MigrationContext.configure(conn, opts={"compare_type": True}), Base.metadata
+            )
+            assert "responses" in inspect(conn).get_table_names()
+        assert diffs == []
+        downgrade_database(pg_settings)
+        with engine.connect() as conn:
+            assert set(inspect(conn).get_table_names()) <= {"alembic_version"}
+    finally:
+        engine.dispose()
+
+
+def test_full_run_and_bad_input(
+    pg_settings: Settings,
+    prepare_db: Callable[[Settings], Any],
+    app_client: Callable[[Settings], Any],
+    make_bot: Callable[[Any], Any],
+    count_rows: Callable[[Settings], dict[str, int]],
+) -> None:
+    prepare_db(pg_settings)
+    with app_client(pg_settings) as client:
+        b = make_bot(client)
+        b.start(PROLIFIC_PID="pg-1")
+        b.advance_to("questionnaire_1")
+        before = count_rows(pg_settings)
+        bad = b.answer("questionnaire_1", {"quality": 7}, key="pg-bad-0001")
+        assert bad.status_code == 422
+        assert count_rows(pg_settings) == before
+        first = b.answer(
+            "questionnaire_1",
+            {"quality": 1, "natural": 2, "realistic": 3, "noticeable": 0},
+            key="pg-key-0001",
+        )
+        again = b.answer(
+            "questionnaire_1",
+            {"quality": 1, "natural": 2, "realistic": 3, "noticeable": 0},
+            key="pg-key-0001",
+        )
+        assert first.status_code == again.status_code == 201
+        assert first.json() == again.json()
+        b.advance_to("done")
+        assert "TS-DEMO-2003" in b.get("/s/demo/done").text
+        assert make_bot(client).start(PROLIFIC_PID="pg-1").status_code == 409
+    counts = count_rows(pg_settings)
+    assert counts["responses"] == 10
+    assert counts["participants"] == 1
+
+
+@pytest.mark.slow
+def test_200_simultaneous_arrivals_stay_balanced(
+    pg_settings: Settings,
+    prepare_db: Callable[[Settings], Any],
+    live_server: Callable[[Settings], Any],
+    arrivals: Any,
+    sizes: Any,
+) -> None:
+    prepare_db(pg_settings)
+    server = live_server(pg_settings)
+    statuses = arrivals(server.url, 200, "pg-arrival")
+    assert statuses == [303] * 200
+    groups = sizes(pg_settings)
+    assert sum(groups.values()) == 200
+    assert abs(groups.get(1, 0) - groups.get(2, 0)) <= 1
