@@ -25,9 +25,37 @@ class StimulusSet:
     manifest: dict[str, Any] = field(default_factory=dict)
 
 
-def _stimuli() -> Any:
+# Where each public name lives inside the library, for while ``stimuli/__init__`` does not
+# re-export it yet (docs/interfaces.md fixes the top-level names; those win when present).
+_HOMES: dict[str, str] = {
+    "synthetic_motion": "stimuli.synthetic",
+    "player_clip": "stimuli.player_data",
+    "cost_matrix": "stimuli.cost",
+    "ORIGINAL": "stimuli.weights",
+    "OPTIMIZED": "stimuli.weights",
+    "optimal_transition": "stimuli.search",
+    "make_clip": "stimuli.clips",
+}
+
+
+class _Library:
     """The motion library, imported on first use (typed loosely: it may be incomplete)."""
-    return importlib.import_module("stimuli")
+
+    def __getattr__(self, name: str) -> Any:
+        top = importlib.import_module("stimuli")
+        if hasattr(top, name):
+            return getattr(top, name)
+        home = _HOMES.get(name, "stimuli")
+        try:
+            return getattr(importlib.import_module(home), name)
+        except (ImportError, AttributeError) as exc:
+            raise AttributeError(
+                f"the motion library has no {name!r} yet (looked in {home})"
+            ) from exc
+
+
+def _stimuli() -> Any:
+    return _Library()
 
 
 def _motion(spec: MotionSpec) -> Any:

@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             with make_sessionmaker(engine)() as session:
                 _, created = seed_study(session, settings, config, source_path=settings.study_file)
-        except (ImportError, AttributeError) as exc:
+        except (ImportError, AttributeError, NotImplementedError) as exc:
             sys.stderr.write(
                 "transition-study run: the motion library cannot build the demo clips yet "
                 f"({exc}); seed later or run with --no-seed\n"

@@ -244,3 +244,30 @@ def test_playback_records_are_idempotent_and_replays_refused(
     )
     assert naive.status_code == 422
     assert counts() == before
+
+
+def test_questionnaire_form_without_javascript(
+    bot: Callable[[], Any], counts: Callable[[], dict[str, int]]
+) -> None:
+    b = bot()
+    b.start()
+    b.advance_to("questionnaire_1")
+    page = b.get("/s/demo/questionnaire_1").text
+    assert page.count('type="radio"') == 4 * 5
+    assert "very noticeable" in page
+    before = counts()
+    bad = b.post_form(
+        "questionnaire_1", {"quality": "7", "natural": "x", "idempotency_key": "form-key-01"}
+    )
+    assert bad.status_code == 422
+    assert "INVALID_RESPONSE" in bad.text
+    assert counts() == before
+    values = {"quality": "4", "natural": "3", "realistic": "2", "noticeable": "0"}
+    ok = b.post_form("questionnaire_1", {**values, "idempotency_key": "form-key-02"})
+    assert ok.headers["location"] == "/s/demo/clip_2"
+    again = b.post_form("questionnaire_1", {**values, "idempotency_key": "form-key-02"})
+    assert again.headers["location"] == "/s/demo/clip_2"
+    assert counts()["responses"] == before["responses"] + 4
+    big = b.post_form("questionnaire_1", {"quality": "1" * 70_000})
+    assert big.status_code == 413
+    assert "PAYLOAD_TOO_LARGE" in big.text
