@@ -33,7 +33,8 @@ def test_panels_png_grows_with_the_number_of_frames(walk: Motion) -> None:
     assert four.size[0] > 2.5 * one.size[0] * 0.9
     # something is drawn: not a blank canvas
     pixels = np.asarray(four.convert("L"))
-    assert pixels.min() < 100 and (pixels < 250).mean() > 0.01
+    assert pixels.min() < 100
+    assert (pixels < 250).mean() > 0.01
 
 
 @pytest.mark.parametrize("view", ["side", "front", "three_quarter", 30.0])
@@ -53,7 +54,8 @@ def test_render_cut_marks_frames_around_the_cut(tmp_path: Path) -> None:
     m = synthetic_motion("walk", seed=1, duration_s=6.0)
     path = tmp_path / "cut.png"
     data = render_cut(m, 90, path)
-    assert data.startswith(PNG_MAGIC) and path.exists()
+    assert data.startswith(PNG_MAGIC)
+    assert path.exists()
     img = np.asarray(_image(data).convert("RGB")).astype(int)
     tint = (np.abs(img - np.array([255, 243, 224])).sum(axis=2) < 6).mean()
     assert tint > 0.05  # the panels from the cut on are tinted

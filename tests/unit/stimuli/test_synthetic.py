@@ -97,7 +97,7 @@ def test_rest_pose_spans_floor_to_height(height: float) -> None:
 
 
 def test_default_skeleton_is_175() -> None:
-    assert SYNTHETIC_SKELETON == synthetic_skeleton(1.75)
+    assert synthetic_skeleton(1.75) == SYNTHETIC_SKELETON
 
 
 # -- determinism and variation -----------------------------------------------------------------
@@ -129,7 +129,7 @@ def test_walk_noise_zero_is_periodic() -> None:
     cadence = 110.0
     m = synthetic_motion("walk", seed=0, noise=0.0, turn_dps=0.0, cadence_spm=cadence)
     period = 120.0 / cadence * m.fps  # frames per gait cycle (two steps)
-    k = int(round(period * 3))
+    k = round(period * 3)
     # 3 cycles = 196.36 frames, so compare the local joint angles by interpolating the phase
     frac = period * 3 - k
     assert abs(frac) < 0.5
@@ -141,7 +141,7 @@ def test_walk_noise_zero_is_periodic() -> None:
 def test_noise_makes_cycles_differ() -> None:
     m = synthetic_motion("walk", seed=0, turn_dps=0.0)
     knee = _flexion_deg(m, "LeftLeg")
-    n = int(round(120.0 / 110.0 * m.fps))
+    n = round(120.0 / 110.0 * m.fps)
     assert np.abs(knee[n : n + 60] - knee[:60]).max() > 1.0
 
 
@@ -177,8 +177,10 @@ def test_run_has_a_flight_phase(run: Motion) -> None:
 def test_walk_joint_ranges_are_human(walk: Motion) -> None:
     knee = _flexion_deg(walk, "LeftLeg")  # knee flexion is +X in this rig
     hip = -_flexion_deg(walk, "LeftUpLeg")  # hip flexion is -X
-    assert 50 < knee.max() < 70 and -2 < knee.min() < 10
-    assert 20 < hip.max() < 35 and -20 < hip.min() < -5
+    assert 50 < knee.max() < 70
+    assert -2 < knee.min() < 10
+    assert 20 < hip.max() < 35
+    assert -20 < hip.min() < -5
     height = walk.root_world()[0][:, 1]
     assert 0.02 < np.ptp(height) < 0.07  # pelvis bob, metres
 
