@@ -18,6 +18,11 @@ COMMAND_MODULES: tuple[str, ...] = (
     "app.commands.cost_matrix",
     "app.commands.export",
     "app.commands.analyze",
+    "app.commands.propose_labels",
+    "app.commands.fit",
+    "app.commands.crossval",
+    "app.commands.stimuli",
+    "app.commands.reproduce",
 )
 
 EXIT_USAGE = 2
