@@ -62,6 +62,7 @@ O(N + M) plus a constant, for any ``N``, ``M``.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import sys
@@ -435,16 +436,9 @@ def _prepare(fa: FrameFeatures, fb: FrameFeatures, nu: float, dtype: np.dtype[An
 
 
 # -- kernels -----------------------------------------------------------------------------------
-try:  # numba is a dependency; the numpy path is the fallback if it is missing or broken
-    import numba
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - exercised only where numba is absent
-    numba = None  # type: ignore[assignment]
-    HAVE_NUMBA = False
-
-prange: Any = numba.prange if HAVE_NUMBA else range
-_acos2_poly: Any
+# numba is imported on first use (not when ``stimuli`` is imported): see _numba_kernels().
+prange: Any = range  # rebound to numba.prange before the kernels are compiled
+_acos2_poly: Any = None  # rebound to the jitted polynomial before the kernels are compiled
 
 
 def _acos2_poly_py(x: Any, c: Any) -> Any:
@@ -625,14 +619,29 @@ def _chord_kernel_py(
             out[i, j0 : j0 + nb] = acc[:nb]
 
 
-if HAVE_NUMBA:
+@functools.cache
+def _numba_kernels() -> tuple[Callable[..., None], Callable[..., None]] | None:
+    """The jitted ``(float32 polynomial, float64 chord)`` kernels, or None without numba.
+
+    Compiled lazily on first call of each dtype; ``cache=True`` keeps the machine code in
+    ``stimuli/__pycache__`` so later processes load it in well under a second.
+    """
+    global prange, _acos2_poly
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - exercised only where numba is absent
+        log.warning("numba is not importable: using the (slower) numpy cost-matrix path")
+        return None
+    prange = numba.prange
     _acos2_poly = numba.njit(inline="always", fastmath=True, cache=True)(_acos2_poly_py)
-    _poly_kernel: Callable[..., None] = numba.njit(parallel=True, fastmath=True, cache=True)(
-        _poly_kernel_py
-    )
-    _chord_kernel: Callable[..., None] = numba.njit(parallel=True, cache=True)(_chord_kernel_py)
-else:  # pragma: no cover
-    _acos2_poly = _acos2_poly_py
+    poly = numba.njit(parallel=True, fastmath=True, cache=True)(_poly_kernel_py)
+    chord = numba.njit(parallel=True, cache=True)(_chord_kernel_py)
+    return poly, chord
+
+
+def have_numba() -> bool:
+    """Whether the numba kernels are available (else :func:`cost_matrix` uses numpy)."""
+    return _numba_kernels() is not None
 
 
 def _numpy_tile(prep: _Prepared, rows: slice, cols: slice, out: npt.NDArray[Any]) -> None:
@@ -677,15 +686,15 @@ def _run(
     n, m = prep.n, prep.m
     if n == 0 or m == 0:
         return
-    if backend == "numba" and not HAVE_NUMBA:  # pragma: no cover
+    kernels = _numba_kernels() if backend != "numpy" else None
+    if backend == "numba" and kernels is None:  # pragma: no cover
         raise ShapeError("backend='numba' was asked for but numba cannot be imported")
-    use_numba = HAVE_NUMBA and backend != "numpy"
     show = (
         progress
         if progress is not None
         else (n * m > PROGRESS_MIN_CELLS and bool(getattr(sys.stderr, "isatty", lambda: False)()))
     )
-    if use_numba:
+    if kernels is not None:
         blk = NUMBA_BLOCK if block is None else block
         # about 100 chunks when a bar is shown, else one call (the best parallel efficiency)
         step = n if not show else max(64, 4 * math.ceil(n / 400))
@@ -700,13 +709,13 @@ def _run(
     try:
         for r0 in range(0, n, step):
             r1 = min(r0 + step, n)
-            if use_numba:
+            if kernels is not None:
                 sub = prep if (r0, r1) == (0, n) else prep.rows(slice(r0, r1))
                 args = (sub.root_a, sub.quat_a, sub.omega_a, sub.root_bt, sub.quat_bt, sub.omega_bt)
                 if out.dtype == np.float32:
-                    _poly_kernel(*args, sub.w, sub.consts, out[r0:r1], blk)
+                    kernels[0](*args, sub.w, sub.consts, out[r0:r1], blk)
                 else:
-                    _chord_kernel(*args, sub.w, out[r0:r1], blk)
+                    kernels[1](*args, sub.w, out[r0:r1], blk)
             else:
                 for c0 in range(0, m, blk):
                     _numpy_tile(prep, slice(r0, r1), slice(c0, min(c0 + blk, m)), out)

@@ -1,0 +1,283 @@
+"""``transition-study cost-matrix``: the Lee cost matrix of one or two BVH clips.
+
+Prints the clip summary (frames, rate, duration, roles, unmapped joints), the matrix's minimum
+and maximum, the optimal admissible transition (frames and seconds), optionally the best local
+minima, and writes the matrix as a PNG like the paper's Fig. 1 (rows = frames i of A, columns =
+frames j of B; black = minimum, white = maximum).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+
+import stimuli
+from stimuli.errors import StimuliError
+from stimuli.motion import Motion
+from stimuli.weights import WeightSet, resolve_weights
+
+COST_UNITS = "cost units: m^2 + rad^2 + nu*(m/s)^2 + nu*(rad/s)^2"
+
+
+def _unit(text: str) -> str | float:
+    value = text.strip().lower()
+    if value in ("cm", "m"):
+        return value
+    try:
+        number = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected 'cm', 'm' or metres per file unit (a number), got {text!r}"
+        ) from None
+    if not (math.isfinite(number) and number > 0.0):
+        raise argparse.ArgumentTypeError(f"metres per file unit must be > 0, got {text!r}")
+    return number
+
+
+def _positive(text: str) -> float:
+    try:
+        number = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(number) and number > 0.0):
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return number
+
+
+def _non_negative(text: str) -> float:
+    try:
+        number = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(number) and number >= 0.0):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return number
+
+
+def _count(text: str) -> int:
+    try:
+        number = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if number < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    return number
+
+
+def add_cost_arguments(p: argparse.ArgumentParser) -> None:
+    """The options shared by ``cost-matrix`` and ``demo``: metric, search, output."""
+    p.add_argument(
+        "--weights",
+        default="optimized",
+        metavar="original|optimized|FILE",
+        help="joint weight set: 'original' (Lee et al.), 'optimized' (paper Table 1, the "
+        "default) or a fitted .toml/.json file",
+    )
+    p.add_argument(
+        "--nu",
+        type=_non_negative,
+        default=None,
+        metavar="NU",
+        help="weight of the velocity term (default: the weight set's nu, 1 for the built-ins)",
+    )
+    p.add_argument(
+        "--raw-global",
+        action="store_true",
+        help="compare the root in raw global coordinates instead of the floor-aligned frame "
+        "(height, yaw-free pelvis rotation, heading-frame velocity)",
+    )
+    p.add_argument(
+        "--context",
+        type=_non_negative,
+        default=3.0,
+        metavar="SECONDS",
+        help="seconds of A before i and of B from j on that a transition needs (default 3)",
+    )
+    p.add_argument(
+        "--min-gap",
+        type=_non_negative,
+        default=1.0,
+        metavar="SECONDS",
+        help="for a clip with itself, the least |i - j| in seconds (default 1)",
+    )
+    p.add_argument(
+        "--minima",
+        type=_count,
+        default=0,
+        metavar="K",
+        help="also list the K best admissible local minima (3x3 neighbourhood; default 0)",
+    )
+    p.add_argument(
+        "--png",
+        type=Path,
+        default=None,
+        metavar="OUT.png",
+        help="write the matrix as an image: rows = frames i of A, columns = frames j of B, "
+        "grey 0 = minimum ... 255 = maximum",
+    )
+    p.add_argument(
+        "--mark",
+        action="store_true",
+        help="mark the optimal transition in the PNG with a red cross (and the minima in "
+        "further colours)",
+    )
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``cost-matrix`` sub-command."""
+    p = subparsers.add_parser(
+        "cost-matrix",
+        help="Lee cost matrix of BVH clips: min/max, optimal transition, PNG",
+        description=(
+            "Compute the Lee et al. transition cost D[i, j] from every frame i of A to every "
+            "frame j of B (B defaults to A), print the clips, the cost range and the globally "
+            "optimal admissible transition, and optionally write the matrix as a PNG like the "
+            "paper's Fig. 1. Positions are in metres, angles in radians, velocities per second."
+        ),
+    )
+    p.add_argument("a", type=Path, metavar="A.bvh", help="motion A (transitions start here)")
+    p.add_argument(
+        "b", type=Path, nargs="?", default=None, metavar="B.bvh", help="motion B (default: A)"
+    )
+    p.add_argument(
+        "--unit",
+        type=_unit,
+        default=None,
+        metavar="cm|m|FLOAT",
+        help="the BVH length unit (metres per file unit); default: guessed from the skeleton's "
+        "size (the Bandai clips come out as cm, the CMU conversion as m)",
+    )
+    p.add_argument(
+        "--fps",
+        type=_positive,
+        default=30.0,
+        metavar="FPS",
+        help="resample both clips to this rate before comparing (slerp; default 30, the "
+        "paper's rate)",
+    )
+    add_cost_arguments(p)
+    p.set_defaults(handler=run_cost_matrix)
+
+
+def _load(path: Path, unit: str | float | None, fps: float) -> tuple[Motion, float]:
+    motion = stimuli.load_bvh(path, unit=unit)
+    native = motion.fps
+    if not math.isclose(native, fps, rel_tol=1e-9):
+        motion = stimuli.resample(motion, fps=fps)
+    return motion, native
+
+
+def run_cost_matrix(args: argparse.Namespace) -> int:
+    """Load the clip(s) and report; StimuliError propagates (the CLI prints it, exit 2)."""
+    weights = resolve_weights(args.weights)
+    a, a_fps = _load(args.a, args.unit, args.fps)
+    clips: list[tuple[str, Motion, str]] = [("A", a, f"{args.a} (file at {a_fps:g} fps)")]
+    b: Motion | None = None
+    if args.b is not None and args.b.resolve() != args.a.resolve():
+        b, b_fps = _load(args.b, args.unit, args.fps)
+        clips.append(("B", b, f"{args.b} (file at {b_fps:g} fps)"))
+    return report(a, b, weights, args, clips=clips, out=sys.stdout)
+
+
+def _describe(label: str, m: Motion, source: str, out: TextIO) -> None:
+    out.write(f"{label}: {m.name} from {source}\n")
+    out.write(
+        f"  {m.n_frames} frames at {m.fps:g} fps ({m.duration_s:.2f} s), {m.n_joints} joints, "
+        f"{m.unit_m:g} m per file unit\n"
+    )
+    roles = ", ".join(f"{r.value}={name}" for name, r in m.roles.items())
+    out.write(f"  roles ({len(m.roles)}): {roles or 'none'}\n")
+    unmapped = m.unmapped_joints
+    out.write(f"  unmapped joints (weight 0): {', '.join(unmapped) if unmapped else 'none'}\n")
+
+
+def report(
+    a: Motion,
+    b: Motion | None,
+    weights: WeightSet,
+    args: argparse.Namespace,
+    *,
+    clips: list[tuple[str, Motion, str]],
+    out: TextIO,
+) -> int:
+    """Print the summary, cost range and optimal transition; write the PNG. Returns 0."""
+    for label, m, source in clips:
+        _describe(label, m, source, out)
+    if b is None:
+        out.write("B: the same clip as A\n")
+    nu = weights.nu if args.nu is None else float(args.nu)
+    floor_aligned = not args.raw_global
+    features = stimuli.frame_features(a, weights, floor_aligned)
+    out.write(f"weights: {weights.summary()}; nu used = {nu:g}\n")
+    out.write(
+        f"  weighted joints of A ({features.n_joints}): "
+        f"{', '.join(features.joint_names) or 'none'}\n"
+    )
+    start = time.perf_counter()
+    d = stimuli.cost_matrix(a, b, weights=weights, nu=nu, floor_aligned=floor_aligned)
+    elapsed = time.perf_counter() - start
+    frame = "floor-aligned root" if floor_aligned else "raw global root"
+    out.write(
+        f"cost matrix: {d.shape[0]} x {d.shape[1]} (frames of A x frames of B), {frame}, "
+        f"{elapsed:.2f} s\n"
+    )
+    out.write(f"  min {float(d.min()):.6g}, max {float(d.max()):.6g} ({COST_UNITS})\n")
+    same = b is None
+    gap = f", |i - j| >= {args.min_gap:g} s" if same else ""
+    condition = f"{args.context:g} s of context before i and from j{gap}"
+    marks: list[stimuli.Transition] = []
+    try:
+        best = stimuli.optimal_transition(
+            a,
+            b,
+            weights=weights,
+            nu=nu,
+            context_s=args.context,
+            min_gap_s=args.min_gap,
+            floor_aligned=floor_aligned,
+        )
+    except StimuliError:
+        _write_png(d, args, marks, out)
+        raise
+    marks.append(best)
+    out.write(f"optimal transition ({condition}):\n  {best.summary(a.fps)}\n")
+    if args.minima:
+        minima = stimuli.best_local_minima(
+            a,
+            b,
+            k=args.minima,
+            weights=weights,
+            nu=nu,
+            context_s=args.context,
+            min_gap_s=args.min_gap,
+            floor_aligned=floor_aligned,
+        )
+        out.write(f"best {len(minima)} local minima (3x3 neighbourhood, {condition}):\n")
+        for n, t in enumerate(minima, start=1):
+            out.write(f"  {n:2d}. {t.summary(a.fps)}\n")
+        marks.extend(t for t in minima if (t.i, t.j) != (best.i, best.j))
+    _write_png(d, args, marks, out)
+    return 0
+
+
+def _write_png(
+    d: np.ndarray, args: argparse.Namespace, marks: list[stimuli.Transition], out: TextIO
+) -> None:
+    if args.png is None:
+        return
+    png, lo, hi = stimuli.cost_matrix_image(d, marks=marks if args.mark else ())
+    path: Path = args.png
+    try:
+        path.write_bytes(png)
+    except OSError as exc:
+        raise StimuliError(f"cannot write the PNG {str(path)!r}: {exc.strerror}") from exc
+    out.write(
+        f"png: {path} ({d.shape[1]} x {d.shape[0]} px; rows = frames i of A, columns = frames "
+        f"j of B; grey 0 = {lo:.6g}, 255 = {hi:.6g})\n"
+    )
