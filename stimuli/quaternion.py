@@ -218,7 +218,10 @@ def to_euler(q: npt.ArrayLike, order: str) -> FloatArray:
         a3 = a3 * sign
         angles[..., 1] -= np.pi / 2.0
     angles[..., third] = a3
-    out: FloatArray = (angles + np.pi) % (2.0 * np.pi) - np.pi
+    # wrap the outer angles to [-pi, pi); the middle one is already in its range, and
+    # wrapping it would send a proper-Euler middle angle of exactly pi to -pi
+    out: FloatArray = angles
+    out[..., 0::2] = (angles[..., 0::2] + np.pi) % (2.0 * np.pi) - np.pi
     return out
 
 
