@@ -79,7 +79,7 @@ def resample(motion: Motion, fps: float = 30.0) -> Motion:
     frac = pos - i0
     t0, t1 = motion.translations[i0], motion.translations[i1]
     w = frac[:, None, None]
-    translations = np.where(w == 0.0, t0, (1.0 - w) * t0 + w * t1)
+    translations = t0 + w * (t1 - t0)  # exactly t0 where t1 == t0 (constant offsets)
     q0, q1 = motion.rotations[i0], motion.rotations[i1]
     t = np.broadcast_to(frac[:, None], q0.shape[:2])
     rotations = np.where(w == 0.0, q0, quat.slerp(q0, q1, t))

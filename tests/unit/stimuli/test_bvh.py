@@ -6,6 +6,7 @@ import logging
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -534,8 +535,9 @@ def test_save_writes_the_file(tmp_path: Path, tiny_text: str) -> None:
 
 
 @pytest.mark.parametrize(("unit", "factor"), [("m", 1.0), (0.0254, 0.0254), ("cm", 0.01)])
-def test_save_writes_file_units(tiny_text: str, raw_channels: RawChannels, unit: str | float,
-                                factor: float) -> None:  # fmt: skip
+def test_save_writes_file_units(
+    tiny_text: str, raw_channels: RawChannels, unit: Literal["cm", "m"] | float, factor: float
+) -> None:
     m = load_bvh(tiny_text, unit=unit)
     assert m.unit_m == factor
     text = save_bvh(m)

@@ -113,6 +113,10 @@ def test_keeps_everything_but_the_frames() -> None:
         dict(m.roles),
     )
     assert_allclose(np.linalg.norm(out.rotations, axis=-1), 1.0, rtol=0, atol=1e-15)
+    # joints without position channels keep their OFFSET bit for bit (save_bvh relies on it)
+    assert np.array_equal(
+        out.translations[:, 1:], np.broadcast_to(m.skeleton.offsets[1:], (out.n_frames, 2, 3))
+    )
 
 
 def test_single_frame() -> None:
