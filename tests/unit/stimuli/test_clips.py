@@ -208,7 +208,7 @@ def test_blend_none_is_bit_identical(a: Motion, b: Motion) -> None:
 def test_blend_removes_the_jump_and_only_touches_the_window(
     a: Motion, kind: str, ease: str
 ) -> None:
-    other = synthetic_motion("run", seed=0, duration_s=10.0)
+    other = synthetic_motion("gesture", seed=0, duration_s=10.0)
     hard = make_clip(a, 150, other, 100)
     blend = Blend(kind=kind, window_s=0.5, ease=ease)  # type: ignore[arg-type]
     soft = make_clip(a, 150, other, 100, blend=blend)

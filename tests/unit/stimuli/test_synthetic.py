@@ -33,7 +33,7 @@ PAPER_ROLES = {
         for s in "lr"
     ),
 }
-KINDS = ("walk", "run")
+KINDS = ("walk", "run", "dance", "gesture")
 
 
 @pytest.fixture(scope="module")
@@ -230,3 +230,51 @@ def test_bad_arguments(kwargs: dict[str, float], match: str) -> None:
 def test_bad_height() -> None:
     with pytest.raises(StimuliError, match="height_m must be between"):
         synthetic_skeleton(3.0)
+
+
+def test_standing_kinds_keep_the_feet_planted() -> None:
+    for kind in ("gesture", "dance"):
+        m = synthetic_motion(kind, seed=2, duration_s=8.0)
+        f = _feet(m)
+        y = f[..., 1]
+        on_floor = (y[1:] < 0.003) & (y[:-1] < 0.003)
+        v = np.linalg.norm(np.diff(f[..., [0, 2]], axis=0), axis=2) * m.fps
+        assert np.median(v[on_floor]) < 0.02, kind
+        # IK reached the targets: the ankles are where the legs end (no stretched bones)
+        pos = m.world_positions()
+        for leg in ("LeftUpLeg", "RightUpLeg"):
+            k = m.skeleton.index(leg)
+            thigh = np.linalg.norm(pos[:, k + 1] - pos[:, k], axis=1)
+            np.testing.assert_allclose(thigh, thigh[0], rtol=0, atol=1e-9)
+
+
+def test_dance_phrase_recurs() -> None:
+    # with no noise the dance repeats its phrase exactly: frames a phrase apart match
+    tempo = 120.0
+    m = synthetic_motion("dance", seed=4, noise=0.0, tempo_bpm=tempo, phrase_moves=2)
+    phrase = round(2 * 4 * 60.0 / tempo * m.fps)  # 2 bars of 4 beats = 120 frames
+    a = m.rotations[:60, 1:]
+    b = m.rotations[phrase : phrase + 60, 1:]
+    np.testing.assert_allclose(np.abs(np.sum(a * b, axis=-1)), 1.0, rtol=0, atol=1e-6)
+
+
+def test_gesture_raises_a_hand_above_the_shoulder() -> None:
+    m = synthetic_motion("gesture", seed=0, hand="right")
+    ends = m.end_site_positions()
+    pos = m.world_positions()
+    shoulder = pos[:, m.skeleton.index("RightArm"), 1]
+    assert (ends[:, 2, 1] > shoulder + 0.2).any()  # right hand up: a wave
+    np.testing.assert_array_less(ends[:, 1, 1], pos[:, m.skeleton.index("LeftArm"), 1])
+
+
+@pytest.mark.parametrize(
+    ("kind", "kwargs", "match"),
+    [
+        ("dance", {"phrase_moves": 9}, "phrase_moves must be 1..6"),
+        ("dance", {"tempo_bpm": 10.0}, "tempo_bpm must be 40..200"),
+        ("gesture", {"hand": "both hands"}, "hand must be"),
+    ],
+)
+def test_bad_style_values(kind: str, kwargs: dict[str, object], match: str) -> None:
+    with pytest.raises(StimuliError, match=match):
+        synthetic_motion(kind, **kwargs)  # type: ignore[arg-type]
