@@ -295,7 +295,7 @@ def _parse_motion(lex: _Lexer, n_channels: int) -> tuple[FloatArray, float]:
     if _NOT_NUMERIC_RE.search(body):
         raise _locate_bad_value(lex, rows)
     try:
-        values = np.array(flat, dtype=np.float64)
+        values = np.array(list(map(float, flat)), dtype=np.float64)  # 2.5x np.array(str)
     except ValueError:
         raise _locate_bad_value(lex, rows) from None
     if not np.all(np.isfinite(values)):
