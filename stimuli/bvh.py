@@ -281,7 +281,7 @@ def _parse_motion(lex: _Lexer, n_channels: int) -> tuple[FloatArray, float]:
         if len(toks) != n_channels:
             raise lex.error(
                 line,
-                f"expected {n_channels} values (the hierarchy's channel count), found {len(toks)}",
+                f"expected {n_channels} values, found {len(toks)} (one per channel of the hierarchy)",
             )
         rows.append((line, toks))
     if len(rows) < n_frames:
@@ -315,8 +315,8 @@ def _read_source(source: str | os.PathLike[str]) -> tuple[str, str, str]:
         label, stem = str(source), path.stem
         try:
             data = path.read_bytes()
-        except OSError as exc:
-            reason = exc.strerror or str(exc)
+        except (OSError, ValueError) as exc:  # ValueError: a NUL in the path
+            reason = getattr(exc, "strerror", None) or str(exc)
             raise BvhError(
                 f"cannot read the file ({reason}); text to parse must start with 'HIERARCHY'",
                 path=label,

@@ -331,9 +331,9 @@ TINY_ERRORS: list[tuple[str, Callable[[str], str], int | None, str]] = [
     ("fewer frames than rows", lambda t: t.replace("Frames: 3", "Frames: 2"), 35,
      r"expected 2 frame rows \(Frames: on line 31\), found another row"),
     ("row short", lambda t: mutate_line(t, 34, "1 90 0 90 0 0 0 0 0 90 0 0 0 0"), 34,
-     r"expected 15 values \(the hierarchy's channel count\), found 14"),
+     r"expected 15 values, found 14 \(one per channel of the hierarchy\)"),
     ("row long", lambda t: mutate_line(t, 33, "0 " * 16), 33,
-     r"expected 15 values \(the hierarchy's channel count\), found 16"),
+     r"expected 15 values, found 16 \(one per channel of the hierarchy\)"),
     ("row bad number", lambda t: t.replace("1 90 0 90", "1 9O 0 90"), 34,
      r"expected a number \(value 2\), found '9O'"),
     ("row two dots", lambda t: t.replace("2 91 -3", "2 91.1.1 -3"), 35,
@@ -392,7 +392,7 @@ def test_error_names_file_line_expected_and_found(bvh_dir: Path) -> None:
         (
             "truncated_motion.bvh",
             34,
-            r"line 34: expected 15 values \(the hierarchy's channel count\), found 4",
+            r"line 34: expected 15 values, found 4 \(one per channel of the hierarchy\)",
         ),
         ("no_such_file.bvh", None, r"no_such_file\.bvh: cannot read the file \("),
     ],
@@ -413,6 +413,13 @@ def test_empty_text(text: str) -> None:
 def test_text_without_hierarchy_is_still_text() -> None:
     with pytest.raises(BvhError, match=r"^<string> line 1: expected 'HIERARCHY', found 'ROOT'$"):
         load_bvh("ROOT Hips\n{\n")
+
+
+def test_unreadable_paths(tmp_path: Path) -> None:
+    with pytest.raises(BvhError, match=r"cannot read the file \(embedded null byte\)"):
+        load_bvh("walk\x00.bvh")
+    with pytest.raises(BvhError, match=r"cannot read the file \(Is a directory\)"):
+        load_bvh(tmp_path)
 
 
 def test_source_of_wrong_type() -> None:
