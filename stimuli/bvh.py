@@ -281,7 +281,8 @@ def _parse_motion(lex: _Lexer, n_channels: int) -> tuple[FloatArray, float]:
         if len(toks) != n_channels:
             raise lex.error(
                 line,
-                f"expected {n_channels} values, found {len(toks)} (one per channel of the hierarchy)",
+                f"expected {n_channels} values, found {len(toks)} "
+                f"(one per channel of the hierarchy)",
             )
         rows.append((line, toks))
     if len(rows) < n_frames:
