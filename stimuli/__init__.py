@@ -4,6 +4,7 @@ The public API (SPEC §7); everything else is importable from its module.
 """
 
 from stimuli.bvh import load_bvh, save_bvh
+from stimuli.clips import Blend, clip_cut_frame, egregious_clip, example_walk, make_clip
 from stimuli.cost import cost_matrix, frame_features, role_terms
 from stimuli.errors import (
     BvhError,
@@ -15,6 +16,8 @@ from stimuli.errors import (
 )
 from stimuli.images import cost_matrix_image
 from stimuli.motion import Motion
+from stimuli.player_data import player_clip, validate_player_clip
+from stimuli.render import render_cut, render_frames
 from stimuli.resample import resample
 from stimuli.roles import Role, map_roles, role_of, unmapped_joints
 from stimuli.search import (
@@ -25,11 +28,14 @@ from stimuli.search import (
     worst_transition,
 )
 from stimuli.skeleton import Skeleton
+from stimuli.synthetic import SYNTHETIC_SKELETON, synthetic_motion, synthetic_skeleton
 from stimuli.weights import OPTIMIZED, ORIGINAL, WeightSet
 
 __all__ = [
     "OPTIMIZED",
     "ORIGINAL",
+    "SYNTHETIC_SKELETON",
+    "Blend",
     "BvhError",
     "Motion",
     "Role",
@@ -43,16 +49,26 @@ __all__ = [
     "WeightsError",
     "admissible_mask",
     "best_local_minima",
+    "clip_cut_frame",
     "cost_matrix",
     "cost_matrix_image",
+    "egregious_clip",
+    "example_walk",
     "frame_features",
     "load_bvh",
+    "make_clip",
     "map_roles",
     "optimal_transition",
+    "player_clip",
+    "render_cut",
+    "render_frames",
     "resample",
     "role_of",
     "role_terms",
     "save_bvh",
+    "synthetic_motion",
+    "synthetic_skeleton",
     "unmapped_joints",
+    "validate_player_clip",
     "worst_transition",
 ]

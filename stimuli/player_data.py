@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -178,7 +179,7 @@ def _clean(values: FloatArray, precision: int) -> list[float]:
     return [float(v) for v in (np.round(values, precision) + 0.0).ravel()]
 
 
-def player_clip(motion: Motion, *, clip_id: str, precision: int = 4) -> dict[str, object]:
+def player_clip(motion: Motion, *, clip_id: str, precision: int = 4) -> dict[str, Any]:
     """The browser player's JSON document for ``motion`` (format version 1).
 
     Parameters

@@ -15,8 +15,6 @@ from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from stimuli.errors import StimuliError
 from stimuli.motion import Motion
@@ -128,6 +126,9 @@ def render_frames(
     StimuliError
         A frame index out of range, no frames, or an unknown view.
     """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # lazy: keep `import stimuli` light
+    from matplotlib.figure import Figure
+
     chosen = _check_frames(motion, frames)
     geo = figure_geometry(motion)
     heading = _facing(motion, chosen)
