@@ -1,0 +1,79 @@
+"""``transition-study stimuli``: the stimulus pair, instruction examples and manifest."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from stimuli.bvh import load_bvh
+from stimuli.motion import Motion
+from stimuli.resample import resample
+from stimuli.stimulus_pairs import instruction_examples, stimulus_pair, write_stimulus_set
+from stimuli.weights import resolve_weights
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``stimuli`` sub-command."""
+    p = subparsers.add_parser(
+        "stimuli",
+        help="the 6 s stimulus pair (weights A vs B), examples, manifest; BVH + player JSON",
+        description=(
+            "For MOTION (to B, default itself) find each weight set's globally optimal "
+            "transition (3 s context each side, |i - j| >= 1 s for a clip with itself), make "
+            "the 6 s clips cut at t = 3 s (no blending), the instruction examples (an uncut "
+            "walk and the highest-cost transition) and write each as BVH and player JSON with "
+            "a manifest (sources and SHA-256, frames, costs under both weight sets, weight "
+            "provenance, code version)."
+        ),
+    )
+    p.add_argument("motion", type=Path, metavar="MOTION.bvh")
+    p.add_argument("b", type=Path, nargs="?", default=None, metavar="B.bvh")
+    p.add_argument("--weights-a", default="original", metavar="original|optimized|FILE")
+    p.add_argument("--weights-b", default="optimized", metavar="original|optimized|FILE")
+    p.add_argument(
+        "--walk",
+        type=Path,
+        default=None,
+        metavar="WALK.bvh",
+        help="the example walk (default: MOTION)",
+    )
+    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.set_defaults(handler=run)
+
+
+def _load(path: Path) -> Motion:
+    m = load_bvh(path)
+    return m if math.isclose(m.fps, 30.0) else resample(m, fps=30.0)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Make and write the stimulus set."""
+    wa, wb = resolve_weights(args.weights_a), resolve_weights(args.weights_b)
+    if wa.name == wb.name:
+        wb = type(wb)(name=f"{wb.name}-b", weights=wb.weights, nu=wb.nu, provenance=wb.provenance)
+    a = _load(args.motion)
+    sources: dict[str, Path | None] = {a.name: args.motion}
+    b = None
+    if args.b is not None:
+        b = _load(args.b)
+        sources[b.name] = args.b
+    walk = a
+    if args.walk is not None:
+        walk = _load(args.walk)
+        sources[walk.name] = args.walk
+    sets = [wa, wb]
+    clips = [
+        *stimulus_pair(a, b, weight_sets=sets),
+        *instruction_examples(walk, a, weights=wb, weight_sets=sets),
+    ]
+    path = write_stimulus_set(clips, sets, args.out, sources=sources)
+    for c in clips:
+        costs = ", ".join(f"{k} {v:.5g}" for k, v in c.costs.items())
+        sys.stdout.write(
+            f"{c.clip_id}: {c.source_a}[{c.i}] -> {c.source_b}[{c.j}]"
+            f"{'; cost ' + costs if costs else ''}\n"
+        )
+    sys.stdout.write(f"manifest: {path}\n")
+    return 0
