@@ -841,6 +841,18 @@ def _dance(style: DanceStyle, rng: np.random.Generator, n: int, fps: float) -> M
     mod = style.noise * _smooth_noise(rng, t, 0.8, 4)
     fig.pose.add("Neck", x=np.radians(3.0) * mod[:, 0], y=np.radians(6.0) * mod[:, 1])
     fig.pose.add("Head", z=np.radians(3.0) * mod[:, 2], x=np.radians(3.0) * mod[:, 3])
+    # arms and trunk vary independently of the legs, so that weightings that favour
+    # different joints prefer different transitions
+    free = style.noise * _smooth_noise(rng, t, beat, 8)
+    for c, side in enumerate(("Left", "Right")):
+        fig.pose.add(
+            side + "Arm",
+            z=np.radians(6.0) * free[:, 3 * c],
+            x=np.radians(10.0) * free[:, 3 * c + 1],
+        )
+        fig.pose.add(side + "ForeArm", x=np.radians(12.0) * free[:, 3 * c + 2])
+    fig.pose.add("Spine", x=np.radians(3.0) * free[:, 6])
+    fig.pose.add("Chest", z=np.radians(3.0) * free[:, 7])
     origin = np.array([rng.uniform(-1, 1), 0.0, rng.uniform(-1, 1)])
     return fig.motion(skel, fps, origin, float(rng.uniform(-np.pi, np.pi)), 0.11)
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import numpy.typing as npt
 import pytest
@@ -278,3 +280,17 @@ def test_gesture_raises_a_hand_above_the_shoulder() -> None:
 def test_bad_style_values(kind: str, kwargs: dict[str, object], match: str) -> None:
     with pytest.raises(StimuliError, match=match):
         synthetic_motion(kind, **kwargs)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("kind", ["walk", "dance"])
+def test_save_bvh_round_trip(kind: str, tmp_path: Path) -> None:
+    from stimuli.bvh import load_bvh, save_bvh
+
+    m = synthetic_motion(kind, seed=1, duration_s=2.0)  # type: ignore[arg-type]
+    path = tmp_path / f"{kind}.bvh"
+    save_bvh(m, path)
+    back = load_bvh(path, unit="m")
+    assert back.joint_names == m.joint_names
+    assert back.n_frames == m.n_frames
+    assert back.fps == pytest.approx(m.fps, rel=1e-6)
+    np.testing.assert_allclose(back.world_positions(), m.world_positions(), rtol=0, atol=1e-6)
