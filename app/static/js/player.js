@@ -222,7 +222,7 @@
       if (facing && dot(side, facing) < 0) side = scale(side, -1);
       var along = travel.axis;
       if (facing && dot(along, facing) < 0) along = scale(along, -1);
-      var a = 35 * Math.PI / 180; // turn from the side view toward the way the figure faces
+      var a = 30 * Math.PI / 180; // turn from the side view toward the way the figure faces
       return unit(add(scale(side, Math.cos(a)), scale(along, Math.sin(a))));
     }
     var front = facing || [0, 0, 1];
@@ -280,13 +280,37 @@
       var x = Math.abs(dot(q, right)), y = Math.abs(dot(q, up)), z = dot(q, forward);
       dist = Math.max(dist, x / tanH - z, y / tanV - z);
     });
-    dist *= 1.05;
+    dist *= 1.3; // a slightly long lens: the figure's size changes less as it walks
     var eye = add(target, scale(toCamera, dist));
-    return {
-      eye: eye, forward: forward, right: right, up: up, target: target, corners: corners,
+    var cam = {
+      eye: eye, forward: forward, right: right, up: up, target: target,
       floorY: b.min[1] - 0.005, dist: dist,
       focal: 1, cx: 0, cy: 0, width: 1, height: 1,
     };
+    cam.box = imageBox(cam, clip, data, pad);
+    return cam;
+  }
+
+  /**
+   * The image-plane box [x0, x1, y0, y1] (camera x / depth, y / depth) covering every point of
+   * every frame, padded by `pad` metres: what the fitted camera must show, whatever the canvas.
+   */
+  function imageBox(cam, clip, data, pad) {
+    var p = clip.points.length, n = clip.n_frames;
+    var stride = Math.max(1, Math.floor(n / 240));
+    var x0 = Infinity, x1 = -Infinity, y0 = Infinity, y1 = -Infinity;
+    for (var f = 0; f < n; f += stride) {
+      for (var i = 0; i < p; i++) {
+        var o = (f * p + i) * 3;
+        var v = toCameraSpace(cam, [data[o], data[o + 1], data[o + 2]]);
+        if (v[2] <= NEAR) continue;
+        var x = v[0] / v[2], y = v[1] / v[2], r = pad / v[2];
+        x0 = Math.min(x0, x - r); x1 = Math.max(x1, x + r);
+        y0 = Math.min(y0, y - r); y1 = Math.max(y1, y + r);
+      }
+    }
+    // the feet's shadows and contact with the floor: keep a little floor below the lowest point
+    return [x0, x1, y0 - 0.03 * (y1 - y0), y1];
   }
 
   function toCameraSpace(cam, p) {
@@ -296,13 +320,8 @@
 
   /** Fit focal length and shift to a canvas of width x height device pixels. */
   function fitCamera(cam, width, height) {
-    var x0 = Infinity, x1 = -Infinity, y0 = Infinity, y1 = -Infinity;
-    cam.corners.forEach(function (c) {
-      var v = toCameraSpace(cam, c);
-      var x = v[0] / v[2], y = v[1] / v[2];
-      x0 = Math.min(x0, x); x1 = Math.max(x1, x); y0 = Math.min(y0, y); y1 = Math.max(y1, y);
-    });
-    var margin = 0.05;
+    var x0 = cam.box[0], x1 = cam.box[1], y0 = cam.box[2], y1 = cam.box[3];
+    var margin = 0.06;
     cam.focal = Math.min(width * (1 - 2 * margin) / (x1 - x0), height * (1 - 2 * margin) / (y1 - y0));
     cam.cx = width / 2 - cam.focal * (x0 + x1) / 2;
     cam.cy = height / 2 + cam.focal * (y0 + y1) / 2;
@@ -337,12 +356,13 @@
   // ------------------------------------------------------------------ lighting and colours
   var SKY_TOP = [205, 214, 226];
   var SKY_HORIZON = [236, 239, 243];
-  var FLOOR_LIGHT = [222, 224, 226];
-  var FLOOR_DARK = [196, 200, 206];
+  var FLOOR_LIGHT = [226, 228, 230];
+  var FLOOR_DARK = [203, 207, 213];
   var FOG = SKY_HORIZON;
-  var BODY = { centre: [186, 188, 196], left: [112, 150, 206], right: [214, 146, 98] };
+  var BODY = { centre: [196, 198, 204], left: [104, 146, 214], right: [226, 150, 96] };
   var AMBIENT = 0.38, DIFFUSE = 0.62, SPECULAR = 0.22, SHININESS = 24;
   var TILE_M = 0.5;
+  var SHADOW_SCALE = 4; // the shadow is rendered at a quarter of the canvas resolution
 
   function lightDirection(cam) {
     // key light from above, to the camera's left and a little in front of the figure
@@ -375,8 +395,9 @@
     options = options || {};
     this.canvas = canvas;
     this.ctx = canvas.getContext("2d");
-    this.allowReplay = options.allowReplay !== undefined ? !!options.allowReplay
-      : canvas.dataset.allowReplay === "true";
+    var replayAttr = canvas.dataset.allowReplay !== undefined ? canvas.dataset.allowReplay : canvas.dataset.replays;
+    this.allowReplay = options.allowReplay !== undefined ? !!options.allowReplay : replayAttr === "true";
+    this._aspect = (Number(canvas.getAttribute("height")) || 150) / (Number(canvas.getAttribute("width")) || 300);
     this.poster = options.poster !== undefined ? !!options.poster : true;
     this.clip = null;
     this.state = "loading";
@@ -398,6 +419,7 @@
       this._observer.observe(canvas);
     }
     global.addEventListener("resize", this._onResize);
+    this._pinIntrinsicWidth();
     if (this.allowReplay && !canvas.hasAttribute("tabindex")) canvas.tabIndex = 0;
     if (!canvas.hasAttribute("role")) canvas.setAttribute("role", "img");
     this._setState("loading");
@@ -408,8 +430,10 @@
 
   Player.prototype._statusElement = function (given) {
     if (given) return typeof given === "string" ? document.getElementById(given) : given;
-    var id = this.canvas.dataset.statusId;
-    if (id && document.getElementById(id)) return document.getElementById(id);
+    var ids = [this.canvas.dataset.statusId, this.canvas.getAttribute("aria-describedby")];
+    for (var i = 0; i < ids.length; i++) {
+      if (ids[i] && document.getElementById(ids[i])) return document.getElementById(ids[i]);
+    }
     var el = document.createElement("p");
     el.className = "ts-player-status";
     el.setAttribute("role", "status");
@@ -417,6 +441,22 @@
     this.canvas.insertAdjacentElement("afterend", el);
     this._ownStatus = el;
     return el;
+  };
+
+  /**
+   * When the canvas's CSS width comes from its width attribute (intrinsic size, e.g. `height:
+   * auto; max-width: 100%`), pin that width inline: the backing store is about to grow by the
+   * device pixel ratio and would otherwise grow the canvas on the page too.
+   */
+  Player.prototype._pinIntrinsicWidth = function () {
+    var canvas = this.canvas;
+    if (canvas.style.width) return;
+    var attrWidth = canvas.width, before = canvas.getBoundingClientRect().width;
+    if (!(before > 0)) return;
+    canvas.width = 1;
+    var intrinsic = canvas.getBoundingClientRect().width < before / 2;
+    canvas.width = attrWidth;
+    if (intrinsic) canvas.style.width = attrWidth + "px";
   };
 
   Player.prototype._resetRun = function () {
@@ -479,23 +519,24 @@
     var canvas = this.canvas;
     var dpr = global.devicePixelRatio || 1;
     var rect = canvas.getBoundingClientRect();
-    var cssW = rect.width, cssH = rect.height;
+    var cs = global.getComputedStyle(canvas);
+    var px = function (name) { return parseFloat(cs.getPropertyValue(name)) || 0; };
+    // the content box: the bitmap is stretched over it, not over the border or padding
+    var cssW = rect.width - px("border-left-width") - px("border-right-width") - px("padding-left") - px("padding-right");
+    var cssH = rect.height - px("border-top-width") - px("border-bottom-width") - px("padding-top") - px("padding-bottom");
     if (!(cssW > 0 && cssH > 0)) { // not laid out: keep the attribute size as the CSS size
       cssW = Number(canvas.getAttribute("width")) || 640;
       cssH = Number(canvas.getAttribute("height")) || 360;
     }
     var w = Math.max(1, Math.round(cssW * dpr)), h = Math.max(1, Math.round(cssH * dpr));
+    // height:auto follows the backing store's aspect: keep it exactly so sizing cannot oscillate
+    if (Math.abs(h - w * this._aspect) <= 2) h = Math.max(1, Math.round(w * this._aspect));
     if (!force && w === canvas.width && h === canvas.height && dpr === this._dpr) return false;
-    if (rect.width > 0 && !canvas.style.height && canvas.width !== w) {
-      // keep the laid-out size while the backing store changes (height:auto follows the aspect)
-      canvas.style.width = cssW + "px";
-      canvas.style.height = cssH + "px";
-    }
     canvas.width = w;
     canvas.height = h;
     this._dpr = dpr;
     this._bg.width = w; this._bg.height = h;
-    this._shadow.width = w; this._shadow.height = h;
+    this._shadow.width = Math.ceil(w / SHADOW_SCALE); this._shadow.height = Math.ceil(h / SHADOW_SCALE);
     if (this._camera) {
       fitCamera(this._camera, w, h);
       this._renderBackground();
@@ -632,8 +673,10 @@
       return [p[0] - ls[0] * t, y0, p[2] - ls[2] * t];
     }
     var x0 = Infinity, x1 = -Infinity, yA = Infinity, yB = -Infinity;
+    // drawn at 1/SHADOW_SCALE resolution: the bilinear upscale below makes the edges soft
     g.setTransform(1, 0, 0, 1, 0, 0);
-    g.clearRect(0, 0, cam.width, cam.height);
+    g.clearRect(0, 0, this._shadow.width, this._shadow.height);
+    g.setTransform(1 / SHADOW_SCALE, 0, 0, 1 / SHADOW_SCALE, 0, 0);
     g.strokeStyle = "#000";
     g.fillStyle = "#000";
     g.lineCap = "round";
@@ -655,16 +698,17 @@
       yA = Math.min(yA, sa[1] - px, sb[1] - px); yB = Math.max(yB, sa[1] + px, sb[1] + px);
     });
     if (!(x1 > x0)) return;
-    var blur = Math.max(1.5, cam.focal * 0.035 / cam.dist);
-    var padPx = Math.ceil(blur * 3);
-    var sx = Math.max(0, Math.floor(x0 - padPx)), sy = Math.max(0, Math.floor(yA - padPx));
-    var sw = Math.min(cam.width, Math.ceil(x1 + padPx)) - sx, sh = Math.min(cam.height, Math.ceil(yB + padPx)) - sy;
+    var k = SHADOW_SCALE, pad = 2;
+    var sx = Math.max(0, Math.floor(x0 / k) - pad), sy = Math.max(0, Math.floor(yA / k) - pad);
+    var sw = Math.min(this._shadow.width, Math.ceil(x1 / k) + pad) - sx;
+    var sh = Math.min(this._shadow.height, Math.ceil(yB / k) + pad) - sy;
     if (sw <= 0 || sh <= 0) return;
     var ctx = this.ctx;
     ctx.save();
-    ctx.globalAlpha = 0.3;
-    if ("filter" in ctx) ctx.filter = "blur(" + blur.toFixed(1) + "px)";
-    ctx.drawImage(this._shadow, sx, sy, sw, sh, sx, sy, sw, sh);
+    ctx.globalAlpha = 0.42;
+    ctx.imageSmoothingEnabled = true;
+    ctx.imageSmoothingQuality = "high";
+    ctx.drawImage(this._shadow, sx, sy, sw, sh, sx * k, sy * k, sw * k, sh * k);
     ctx.restore();
   };
 

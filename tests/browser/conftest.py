@@ -1,0 +1,139 @@
+"""Browser-test fixtures: Debian's chromium for pytest-playwright, a static player page served
+by request interception (no server needed), a fake display clock, and screenshot artifacts.
+
+The live study server and the scripted participants come from ``tests/conftest.py``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from player_site import ORIGIN, PlayerSite
+from playwright.sync_api import Page
+
+ROOT = Path(__file__).resolve().parents[2]
+ARTIFACTS = ROOT / "test-artifacts"
+
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-background-networking",
+    "--disable-gpu",
+    "--disable-dev-shm-usage",
+    "--disable-component-update",
+    "--no-first-run",
+]
+
+
+def chromium_path() -> str | None:
+    """Debian's chromium (``TS_CHROMIUM`` overrides); ``None`` when there is none."""
+    override = os.environ.get("TS_CHROMIUM")
+    if override:
+        return override if Path(override).exists() else None
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    here = Path(__file__).resolve().parent
+    for item in items:
+        if here in Path(str(item.fspath)).resolve().parents:
+            item.add_marker(pytest.mark.browser)
+
+
+@pytest.fixture(scope="session")
+def browser_type_launch_args(browser_type_launch_args: dict[str, Any]) -> dict[str, Any]:
+    """pytest-playwright's launch arguments, pointed at Debian's chromium."""
+    path = chromium_path()
+    if path is None:
+        pytest.skip(
+            "no chromium binary: install Debian's chromium (make system-deps) or set TS_CHROMIUM"
+        )
+    return {**browser_type_launch_args, "executable_path": path, "args": CHROMIUM_ARGS}
+
+
+@pytest.fixture(scope="session")
+def base_url() -> str | None:
+    """Overrides pytest-playwright's fallback ``base_url``, a plugin-instance method fixture
+    that pytest 9 reports as deprecated (an error under ``filterwarnings = error``)."""
+    return None
+
+
+@pytest.fixture(scope="session")
+def artifacts() -> Path:
+    """``test-artifacts/`` at the repository root (gitignored) for screenshots."""
+    ARTIFACTS.mkdir(exist_ok=True)
+    return ARTIFACTS
+
+
+@pytest.fixture
+def site(page: Page) -> Iterator[PlayerSite]:
+    s = PlayerSite(page)
+    page.route(f"{ORIGIN}/**", s._handle)
+    yield s
+    for route in s.held:
+        route.abort()
+
+
+FAKE_VSYNC_JS = """
+(() => {
+  // A virtual display: each "vsync" advances performance.now() by one refresh period and runs
+  // the queued requestAnimationFrame callbacks with that time. Vsyncs follow each other as fast
+  // as the page can paint (a real macrotask between them), so a 6 s clip takes well under 6 s.
+  const cfg = __CONFIG__;
+  const period = 1000 / cfg.hz;
+  // a message-channel macrotask: not clamped to 4 ms like nested setTimeout(0)
+  const channel = new MessageChannel();
+  channel.port1.onmessage = () => vsync();
+  const nextTask = () => channel.port2.postMessage(0);
+  let now = 1000.0;
+  let queue = [];
+  let nextId = 1;
+  let scheduled = false;
+  const state = { ticks: 0, paused: false, log: [], stopAtTick: -1 };
+  performance.now = () => now;
+  window.requestAnimationFrame = (cb) => {
+    const id = nextId++;
+    queue.push([id, cb]);
+    schedule();
+    return id;
+  };
+  window.cancelAnimationFrame = (id) => { queue = queue.filter((entry) => entry[0] !== id); };
+  function schedule() {
+    if (!scheduled && !state.paused) { scheduled = true; nextTask(); }
+  }
+  function vsync() {
+    scheduled = false;
+    if (state.paused) return;
+    state.ticks += 1;
+    now += period;
+    const stall = cfg.stalls[String(state.ticks)];
+    if (stall) now += stall;
+    const due = queue;
+    queue = [];
+    state.log.push(now);
+    for (const [, cb] of due) cb(now);
+    if (state.ticks === state.stopAtTick) state.paused = true;
+    if (queue.length) schedule();
+  }
+  state.advance = (ms) => { now += ms; };
+  state.pause = () => { state.paused = true; };
+  state.resume = () => { state.paused = false; if (queue.length) schedule(); };
+  window.__vsync = state;
+})();
+"""
+
+
+@pytest.fixture
+def fake_vsync(page: Page) -> Callable[..., None]:
+    """Install a virtual display of ``hz`` Hz (and optional stalls: {tick: extra ms})."""
+
+    def install(hz: float, stalls: dict[int, float] | None = None) -> None:
+        cfg = {"hz": hz, "stalls": {str(k): v for k, v in (stalls or {}).items()}}
+        page.add_init_script(FAKE_VSYNC_JS.replace("__CONFIG__", json.dumps(cfg)))
+
+    return install
