@@ -48,18 +48,21 @@ class _PerFrame:
             r_root_cmp = r_root
         self.pos = pos
         self.vel = vel
-        # joints with a positive weight, keyed by role (first joint of each role)
-        self.keys: list[Role] = []
+        # joints with a positive weight, keyed by (role, how many joints had it before)
+        self.keys: list[tuple[Role, int]] = []
         self.w: list[float] = []
         rots: list[Rotation] = []
         omegas: list[FloatArray] = []
-        seen: set[Role] = set()
+        seen: dict[Role, int] = {}
         for k, name in enumerate(m.joint_names):
             role = m.roles.get(name)
-            if role is None or role in seen or weights.weight(role.group) <= 0.0:
+            if role is None:
                 continue
-            seen.add(role)
-            self.keys.append(role)
+            count = seen.get(role, 0)
+            seen[role] = count + 1
+            if weights.weight(role.group) <= 0.0:
+                continue
+            self.keys.append((role, count))
             self.w.append(weights.weight(role.group))
             if k == m.root_index:
                 r_cmp, r_vel = r_root_cmp, r_root
@@ -93,7 +96,8 @@ def reference_cost(
     """``D[i, j]`` for ``i`` in ``i_frames`` (default all) and ``j`` in ``j_frames``, float64.
 
     Velocities use the whole motions, so a sub-grid equals the same cells of the full matrix.
-    Joints are matched by role; only weighted roles present in both motions count.
+    Joints are matched by role (the n-th joint of a repeated role, e.g. fingers, with the
+    n-th); only weighted roles present in both motions count.
     """
     fa = _PerFrame(a, weights, floor_aligned)
     fb = _PerFrame(b, weights, floor_aligned)
