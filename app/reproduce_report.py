@@ -47,7 +47,7 @@ from stimuli.synthetic import synthetic_motion
 from stimuli.weights import OPTIMIZED, ORIGINAL
 
 log = logging.getLogger(__name__)
-MAX_IMAGE_PX = 640
+MAX_IMAGE_PX = 480
 Step = Callable[[str], None]
 
 

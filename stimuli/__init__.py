@@ -15,8 +15,10 @@ from stimuli.errors import (
     WeightsError,
 )
 from stimuli.images import cost_matrix_image
+from stimuli.library import load_library
 from stimuli.motion import Motion
 from stimuli.player_data import player_clip, validate_player_clip
+from stimuli.proposals import propose_candidates
 from stimuli.render import render_cut, render_frames
 from stimuli.resample import resample
 from stimuli.roles import Role, map_roles, role_of, unmapped_joints
@@ -28,6 +30,7 @@ from stimuli.search import (
     worst_transition,
 )
 from stimuli.skeleton import Skeleton
+from stimuli.stimulus_pairs import instruction_examples, stimulus_pair, write_stimulus_set
 from stimuli.synthetic import SYNTHETIC_SKELETON, synthetic_motion, synthetic_skeleton
 from stimuli.weights import OPTIMIZED, ORIGINAL, WeightSet
 
@@ -55,20 +58,25 @@ __all__ = [
     "egregious_clip",
     "example_walk",
     "frame_features",
+    "instruction_examples",
     "load_bvh",
+    "load_library",
     "make_clip",
     "map_roles",
     "optimal_transition",
     "player_clip",
+    "propose_candidates",
     "render_cut",
     "render_frames",
     "resample",
     "role_of",
     "role_terms",
     "save_bvh",
+    "stimulus_pair",
     "synthetic_motion",
     "synthetic_skeleton",
     "unmapped_joints",
     "validate_player_clip",
     "worst_transition",
+    "write_stimulus_set",
 ]
