@@ -284,7 +284,7 @@
     var eye = add(target, scale(toCamera, dist));
     var cam = {
       eye: eye, forward: forward, right: right, up: up, target: target,
-      floorY: b.min[1] - 0.005, dist: dist,
+      floorY: Math.min(0, b.min[1]), dist: dist, // the format puts the floor at y = 0
       focal: 1, cx: 0, cy: 0, width: 1, height: 1,
     };
     cam.box = imageBox(cam, clip, data, pad);
