@@ -23,6 +23,7 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
+from stimuli.activity import trim_idle
 from stimuli.clips import clip_cut_frame
 from stimuli.cost import cost_matrix
 from stimuli.crossval import leave_one_out, nu_sweep, transfer_test
@@ -98,6 +99,9 @@ def library_inputs(directory: Path, fps: float = 30.0) -> Inputs:
         held_name = max(cand, key=lambda n: training[n].n_frames)
         held = training.pop(held_name)
     walk = _longest(training, ("walk",)) or max(training.values(), key=lambda m: m.n_frames)
+    # the dance's still start and end would hold the trivially cheapest "transitions";
+    # the paper's stimuli are cut from dancing (its name records the frame span kept)
+    dance = trim_idle(dance)
     return Inputs(
         training=training,
         held_out=held,

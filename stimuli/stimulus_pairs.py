@@ -14,6 +14,7 @@ from __future__ import annotations
 import datetime as dt
 import hashlib
 import json
+import re
 import subprocess
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -250,11 +251,22 @@ def code_version() -> dict[str, str | None]:
     return {"package": version, "git_commit": commit, "git_dirty": dirty}
 
 
+_SPAN_RE = re.compile(r"^(?P<base>.*)\[(?P<start>\d+):(?P<end>\d+)\]$")
+
+
 def _source(name: str, sources: Mapping[str, str | Path | None]) -> dict[str, object]:
-    path = sources.get(name)
-    if path is None:
-        return {"name": name, "file": None, "sha256": None}
-    return {"name": name, "file": str(path), "sha256": sha256_file(path)}
+    # a trimmed motion (stimuli.activity.trim_idle) is named "base[start:end]": its frames
+    # are the source file's frames minus ``frame_offset``
+    span = _SPAN_RE.match(name)
+    base = span.group("base") if span and name not in sources else name
+    offset = int(span.group("start")) if span and base != name else 0
+    path = sources.get(base)
+    entry: dict[str, object] = {"name": name, "file": None, "sha256": None}
+    if path is not None:
+        entry.update(file=str(path), sha256=sha256_file(path))
+    if offset:
+        entry["frame_offset"] = offset
+    return entry
 
 
 def manifest(

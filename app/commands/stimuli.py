@@ -7,6 +7,7 @@ import math
 import sys
 from pathlib import Path
 
+from stimuli.activity import trim_idle
 from stimuli.bvh import load_bvh
 from stimuli.motion import Motion
 from stimuli.resample import resample
@@ -39,6 +40,14 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         metavar="WALK.bvh",
         help="the example walk (default: MOTION)",
     )
+    p.add_argument(
+        "--keep-idle",
+        action="store_true",
+        help=(
+            "search the whole take; by default the still start and end (mean joint speed "
+            "below 0.15 m/s) are cut off first, since cuts between still frames show nothing"
+        ),
+    )
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.set_defaults(handler=run)
 
@@ -59,7 +68,11 @@ def run(args: argparse.Namespace) -> int:
     if args.b is not None:
         b = _load(args.b)
         sources[b.name] = args.b
-    walk = a
+    walk_default = a
+    if not args.keep_idle:
+        a = trim_idle(a)
+        b = trim_idle(b) if b is not None else None
+    walk = walk_default
     if args.walk is not None:
         walk = _load(args.walk)
         sources[walk.name] = args.walk

@@ -1,0 +1,86 @@
+"""Where a motion actually moves: finding and trimming still stretches (idle starts and ends).
+
+Motion-capture takes often begin and end with the performer standing still (the Bandai dance
+stands for its first 8 s). Between two still frames every cost is tiny, so the globally optimal
+"transition" lands there and shows nothing; the paper's stimuli are cut from dancing. These
+helpers find the moving part so the search and the stimuli can be restricted to it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from stimuli.errors import StimuliError
+from stimuli.motion import Motion
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def joint_speed(motion: Motion) -> FloatArray:
+    """Mean world-space joint speed per frame ``(N,)``, m/s (forward differences).
+
+    The figure's joints (the root joint and its descendants) are averaged; the last frame
+    repeats the previous value.
+    """
+    if motion.n_frames < 2:
+        return np.zeros(motion.n_frames)
+    pos = motion.world_positions()
+    body = [motion.root_index]
+    for k, parent in enumerate(motion.skeleton.parents):
+        if parent in body and k not in body:
+            body.append(k)
+    step = np.linalg.norm(np.diff(pos[:, body], axis=0), axis=-1).mean(axis=1) * motion.fps
+    return np.concatenate([step, step[-1:]])
+
+
+def active_span(
+    motion: Motion, *, min_speed_mps: float = 0.15, window_s: float = 1.0
+) -> tuple[int, int]:
+    """The frames ``[start, end)`` from the first to the last moving stretch.
+
+    A frame is moving when the mean joint speed, smoothed over ``window_s`` seconds, is at
+    least ``min_speed_mps``. Still stretches *inside* the span are kept (a pause is part of
+    the dance); only the idle start and end are cut.
+
+    Raises
+    ------
+    StimuliError
+        When no frame of the motion moves that fast.
+    """
+    if min_speed_mps < 0 or window_s <= 0:
+        raise StimuliError(
+            f"min_speed_mps must be >= 0 and window_s > 0, got {min_speed_mps} and {window_s}"
+        )
+    speed = joint_speed(motion)
+    width = max(1, round(window_s * motion.fps))
+    smooth = np.convolve(speed, np.ones(width) / width, mode="same")
+    moving = np.flatnonzero(smooth >= min_speed_mps)
+    if moving.size == 0:
+        raise StimuliError(
+            f"motion {motion.name!r} never moves faster than {min_speed_mps} m/s "
+            f"(peak mean joint speed {float(smooth.max(initial=0.0)):.3f} m/s)"
+        )
+    return int(moving[0]), int(moving[-1]) + 1
+
+
+def trim_idle(motion: Motion, *, min_speed_mps: float = 0.15, window_s: float = 1.0) -> Motion:
+    """``motion`` without its still start and end (see :func:`active_span`).
+
+    Frame ``f`` of the result is frame ``f + start`` of the input; the name records the span,
+    e.g. ``"dance[241:1862]"``.
+    """
+    start, end = active_span(motion, min_speed_mps=min_speed_mps, window_s=window_s)
+    if (start, end) == (0, motion.n_frames):
+        return motion
+    trimmed = motion[start:end]
+    return type(motion)(
+        trimmed.skeleton,
+        trimmed.translations,
+        trimmed.rotations,
+        trimmed.fps,
+        name=f"{motion.name}[{start}:{end}]",
+        up_axis=motion.up_axis,
+        unit_m=motion.unit_m,
+        roles=motion.roles,
+    )
