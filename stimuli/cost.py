@@ -54,10 +54,10 @@ relative terms even for tiny angles (1e-9 relative to the reference). Without nu
 numpy implementation gives the same results, slower.
 
 Memory. Besides the ``N x M`` result (``N M`` times 4 or 8 bytes) and the per-frame features
-(``(N + M) (4 + 3 + 7 K)`` numbers), the numba path holds 4 rows of ``block`` accumulators per
-thread (16 KiB per thread for the float32 default); the numpy path holds about 8 arrays of
-``block x block`` (16 MiB for ``block = 512`` in float64). So the peak is the output plus
-O(N + M) plus a constant, for any ``N``, ``M``.
+(``(N + M) (6 + 7 K)`` numbers), the numba path holds 4 rows of ``block`` accumulators per
+thread (8 KiB per thread for the float32 default of 512 columns); the numpy path holds about
+8 arrays of ``block x block`` (16 MiB for ``block = 512`` in float64). So the peak is the
+output plus O(N + M) plus a constant, for any ``N``, ``M``.
 """
 
 from __future__ import annotations
@@ -87,11 +87,15 @@ Backend = Literal["auto", "numba", "numpy"]
 PROGRESS_MIN_CELLS = 20_000_000
 """Matrices with more cells than this show a progress bar (on a terminal) by default."""
 
-NUMBA_BLOCK = 1024
-"""Default column block of the numba kernel (4 rows x 1024 float32 accumulators stay in L1)."""
+NUMBA_BLOCK = 512
+"""Default column block of the numba kernel: 4 rows x 512 float32 accumulators stay in L1, B's
+features for 512 columns (about 240 KiB for 16 joints) in L2."""
 
 NUMPY_BLOCK = 512
 """Default tile side of the numpy fallback."""
+
+PARALLEL_CHUNK = 8
+"""prange iterations (tiles of 4 rows, or rows for float64) handed to a thread at a time."""
 
 # arccos(x)^2 = (1 - x) P(x) on [0, 1]; P of degree 7 fitted by Lawson's iteratively reweighted
 # least squares (near-minimax in the absolute error of (1 - x) P(x)), highest degree first.
@@ -712,10 +716,14 @@ def _run(
             if kernels is not None:
                 sub = prep if (r0, r1) == (0, n) else prep.rows(slice(r0, r1))
                 args = (sub.root_a, sub.quat_a, sub.omega_a, sub.root_bt, sub.quat_bt, sub.omega_bt)
-                if out.dtype == np.float32:
-                    kernels[0](*args, sub.w, sub.consts, out[r0:r1], blk)
-                else:
-                    kernels[1](*args, sub.w, out[r0:r1], blk)
+                import numba
+
+                # dynamic scheduling: on a shared machine a busy core does not hold up the rest
+                with numba.parallel_chunksize(PARALLEL_CHUNK):
+                    if out.dtype == np.float32:
+                        kernels[0](*args, sub.w, sub.consts, out[r0:r1], blk)
+                    else:
+                        kernels[1](*args, sub.w, out[r0:r1], blk)
             else:
                 for c0 in range(0, m, blk):
                     _numpy_tile(prep, slice(r0, r1), slice(c0, min(c0 + blk, m)), out)
@@ -761,7 +769,7 @@ def cost_matrix(
         ``np.float32`` (default: the fast polynomial kernel, error < 1e-6 of ``D.max()``) or
         ``np.float64`` (error < 1e-9 relative).
     block
-        Columns per tile (numba, default 1024) or tile side (numpy, default 512).
+        Columns per tile (numba, default 512) or tile side (numpy, default 512).
     progress
         Show a tqdm bar on stderr: ``None`` (default) when ``N M`` > 2e7 and stderr is a
         terminal, ``True`` always, ``False`` never.

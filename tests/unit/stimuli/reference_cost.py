@@ -25,7 +25,7 @@ from stimuli.weights import WeightSet
 FloatArray = npt.NDArray[np.float64]
 
 
-class _PerFrame:
+class PerFrame:
     """Per-frame root quantities and joint rotations of one motion, in plain scipy terms."""
 
     def __init__(self, m: Motion, weights: WeightSet, floor_aligned: bool) -> None:
@@ -83,6 +83,33 @@ class _PerFrame:
         self.omega = np.stack(omegas, axis=1) if omegas else np.zeros((n, 0, 3))
 
 
+def per_frame(m: Motion, weights: WeightSet, floor_aligned: bool = True) -> PerFrame:
+    """The per-frame quantities of ``m`` the reference compares (computed once per motion)."""
+    return PerFrame(m, weights, floor_aligned)
+
+
+def reference_grid(
+    fa: PerFrame, fb: PerFrame, nu: float, i_frames: Sequence[int], j_frames: Sequence[int]
+) -> FloatArray:
+    """The per-pair double loop: ``D[i, j]`` for ``i`` in ``i_frames``, ``j`` in ``j_frames``."""
+    common = [r for r in fa.keys if r in fb.keys]
+    ka = [fa.keys.index(r) for r in common]
+    kb = [fb.keys.index(r) for r in common]
+    w = np.array([fa.w[k] for k in ka])
+    out = np.zeros((len(i_frames), len(j_frames)))
+    for r, i in enumerate(i_frames):
+        for c, j in enumerate(j_frames):
+            cost = float(np.sum((fa.pos[i] - fb.pos[j]) ** 2))
+            cost += nu * float(np.sum((fa.vel[i] - fb.vel[j]) ** 2))
+            if common:
+                rel = fb.frames[j][kb].inv() * fa.frames[i][ka]
+                half_angle = 0.5 * rel.magnitude()  # ||log(q_j^-1 q_i)||
+                omega = np.sum((fa.omega[i, ka] - fb.omega[j, kb]) ** 2, axis=-1)
+                cost += float(np.sum(w * (half_angle**2 + nu * omega)))
+            out[r, c] = cost
+    return out
+
+
 def reference_cost(
     a: Motion,
     b: Motion,
@@ -99,26 +126,11 @@ def reference_cost(
     Joints are matched by role (the n-th joint of a repeated role, e.g. fingers, with the
     n-th); only weighted roles present in both motions count.
     """
-    fa = _PerFrame(a, weights, floor_aligned)
-    fb = _PerFrame(b, weights, floor_aligned)
-    common = [r for r in fa.keys if r in fb.keys]
-    ka = [fa.keys.index(r) for r in common]
-    kb = [fb.keys.index(r) for r in common]
-    w = np.array([fa.w[k] for k in ka])
+    fa = per_frame(a, weights, floor_aligned)
+    fb = per_frame(b, weights, floor_aligned)
     ii = list(range(a.n_frames)) if i_frames is None else list(i_frames)
     jj = list(range(b.n_frames)) if j_frames is None else list(j_frames)
-    out = np.zeros((len(ii), len(jj)))
-    for r, i in enumerate(ii):
-        for c, j in enumerate(jj):
-            cost = float(np.sum((fa.pos[i] - fb.pos[j]) ** 2))
-            cost += nu * float(np.sum((fa.vel[i] - fb.vel[j]) ** 2))
-            if common:
-                rel = fb.frames[j][kb].inv() * fa.frames[i][ka]
-                half_angle = 0.5 * rel.magnitude()  # ||log(q_j^-1 q_i)||
-                omega = np.sum((fa.omega[i, ka] - fb.omega[j, kb]) ** 2, axis=-1)
-                cost += float(np.sum(w * (half_angle**2 + nu * omega)))
-            out[r, c] = cost
-    return out
+    return reference_grid(fa, fb, nu, ii, jj)
 
 
 # -- test motions ------------------------------------------------------------------------------
