@@ -408,6 +408,7 @@
     this._status = this._statusElement(options.statusElement);
     this._bg = document.createElement("canvas");
     this._shadow = document.createElement("canvas");
+    this._shadowSoft = document.createElement("canvas");
     this._onKey = this._onKey.bind(this);
     this._onVisibility = this._onVisibility.bind(this);
     this._tick = this._tick.bind(this);
@@ -430,7 +431,8 @@
 
   Player.prototype._statusElement = function (given) {
     if (given) return typeof given === "string" ? document.getElementById(given) : given;
-    var ids = [this.canvas.dataset.statusId, this.canvas.getAttribute("aria-describedby")];
+    // the page's hook, else the study page's conventional status line (docs/player.md)
+    var ids = [this.canvas.dataset.statusId, this.canvas.getAttribute("aria-describedby"), "player-status"];
     for (var i = 0; i < ids.length; i++) {
       if (ids[i] && document.getElementById(ids[i])) return document.getElementById(ids[i]);
     }
@@ -537,6 +539,7 @@
     this._dpr = dpr;
     this._bg.width = w; this._bg.height = h;
     this._shadow.width = Math.ceil(w / SHADOW_SCALE); this._shadow.height = Math.ceil(h / SHADOW_SCALE);
+    this._shadowSoft.width = this._shadow.width; this._shadowSoft.height = this._shadow.height;
     if (this._camera) {
       fitCamera(this._camera, w, h);
       this._renderBackground();
@@ -686,9 +689,8 @@
       var r = i === fig.headBone ? 0.11 : fig.radii[i];
       var sa = project(cam, onFloor(pa)), sb = project(cam, onFloor(pb));
       if (sa[2] <= NEAR || sb[2] <= NEAR) return;
-      var widen = 1 + 0.35 * clamp(height, 0, 2); // higher parts cast wider, fainter shadows
+      var widen = 1 + 0.35 * clamp(height, 0, 2); // higher parts cast wider shadows
       var px = cam.focal * r * widen / ((sa[2] + sb[2]) / 2);
-      g.globalAlpha = clamp(1.05 - 0.3 * height, 0.45, 1);
       g.lineWidth = Math.max(1, 2 * px);
       g.beginPath();
       g.moveTo(sa[0], sa[1]);
@@ -698,17 +700,25 @@
       yA = Math.min(yA, sa[1] - px, sb[1] - px); yB = Math.max(yB, sa[1] + px, sb[1] + px);
     });
     if (!(x1 > x0)) return;
-    var k = SHADOW_SCALE, pad = 2;
+    var k = SHADOW_SCALE;
+    var blur = clamp(cam.focal * 0.012 / cam.dist / k, 0.8, 3); // low-resolution pixels
+    var pad = Math.ceil(3 * blur) + 2;
     var sx = Math.max(0, Math.floor(x0 / k) - pad), sy = Math.max(0, Math.floor(yA / k) - pad);
     var sw = Math.min(this._shadow.width, Math.ceil(x1 / k) + pad) - sx;
     var sh = Math.min(this._shadow.height, Math.ceil(yB / k) + pad) - sy;
     if (sw <= 0 || sh <= 0) return;
+    // soften at low resolution (cheap), then scale up smoothly onto the scene
+    var soft = this._shadowSoft.getContext("2d");
+    soft.clearRect(0, 0, this._shadowSoft.width, this._shadowSoft.height);
+    if ("filter" in soft) soft.filter = "blur(" + blur.toFixed(2) + "px)";
+    soft.drawImage(this._shadow, sx, sy, sw, sh, sx, sy, sw, sh);
+    soft.filter = "none";
     var ctx = this.ctx;
     ctx.save();
-    ctx.globalAlpha = 0.42;
+    ctx.globalAlpha = 0.4;
     ctx.imageSmoothingEnabled = true;
     ctx.imageSmoothingQuality = "high";
-    ctx.drawImage(this._shadow, sx, sy, sw, sh, sx * k, sy * k, sw * k, sh * k);
+    ctx.drawImage(this._shadowSoft, sx, sy, sw, sh, sx * k, sy * k, sw * k, sh * k);
     ctx.restore();
   };
 
