@@ -50,7 +50,9 @@ by ``(1 - x) P(x)`` with a degree-7 near-minimax polynomial ``P`` (absolute erro
 [0, 1] in exact arithmetic, about 4e-7 in float32), which needs neither ``sqrt`` nor ``acos``;
 it agrees with a per-pair scipy reference to better than 1e-6 of the matrix's maximum. The
 float64 kernel uses the chord form ``2 asin(min(|q_i - q_j|, |q_i + q_j|) / 2)``, accurate in
-relative terms even for tiny angles (1e-9 relative to the reference). Without numba a blocked
+relative terms even for tiny angles, with ``(2 asin(sqrt(m) / 2))^2 = m G(m)`` for the squared
+chord ``m`` and a degree-16 polynomial ``G`` (relative error < 2e-14); it agrees with the
+reference to 1e-9 relative (in practice about 1e-13). Without numba a blocked
 numpy implementation gives the same results, slower.
 
 Memory. Besides the ``N x M`` result (``N M`` times 4 or 8 bytes) and the per-frame features
@@ -143,6 +145,50 @@ def arccos2_poly(x: npt.ArrayLike) -> FloatArray:
     for c in ARCCOS2_COEFFS[1:]:
         acc = acc * xx + c
     out: FloatArray = (1.0 - xx) * acc
+    return out
+
+
+# theta^2 = (2 asin(sqrt(m) / 2))^2 = m G(m) for the squared chord m = min(|q_i - q_j|^2,
+# |q_i + q_j|^2) in [0, 2]; G of degree 16 (Chebyshev least squares, highest degree first):
+# relative error < 2e-14 on [0, 2], so the float64 kernel keeps full relative accuracy for tiny
+# angles without sqrt or asin (and vectorises).
+CHORD2_COEFFS: tuple[float, ...] = (
+    3.4324325170377813e-10,
+    -4.205058507957181e-09,
+    2.472847812582854e-08,
+    -8.81004957902086e-08,
+    2.1557049947886375e-07,
+    -3.6582322794564964e-07,
+    4.93388944898379e-07,
+    -3.3362523992847516e-07,
+    8.1739450928418e-07,
+    2.267256177632544e-06,
+    1.195407962468865e-05,
+    6.010842289405987e-05,
+    0.00031746341764019855,
+    0.001785713915055548,
+    0.011111111136573221,
+    0.083333333332524,
+    1.0000000000000078,
+)
+
+
+def fit_chord2(degree: int = 16) -> tuple[float, ...]:
+    """Coefficients (highest first) of G with (2 asin(sqrt(m)/2))^2 ~ m G(m) on [0, 2]."""
+    m = np.linspace(0.0, 2.0, 400001)[1:]
+    g = 4.0 * np.arcsin(np.sqrt(m) / 2.0) ** 2 / m
+    c = np.polynomial.chebyshev.chebfit(m - 1.0, g, degree)
+    p = np.polynomial.Polynomial(np.polynomial.chebyshev.cheb2poly(c))
+    return tuple(float(a) for a in p(np.polynomial.Polynomial([-1.0, 1.0])).coef[::-1])
+
+
+def chord2_poly(m: npt.ArrayLike) -> FloatArray:
+    """The float64 kernel's squared geodesic angle from the squared chord ``m`` in [0, 2]."""
+    mm = np.clip(np.asarray(m, dtype=np.float64), 0.0, 2.0)
+    acc = np.full_like(mm, CHORD2_COEFFS[0])
+    for c in CHORD2_COEFFS[1:]:
+        acc = acc * mm + c
+    out: FloatArray = mm * acc
     return out
 
 
@@ -382,7 +428,8 @@ class _Prepared:
     quat_bt: npt.NDArray[Any]  # (K, 4, M)
     omega_bt: npt.NDArray[Any]  # (K, 3, M)
     w: npt.NDArray[Any]  # (K,)
-    consts: npt.NDArray[Any]  # (9,) polynomial coefficients (highest first), then 1.0
+    consts: npt.NDArray[Any]  # polynomial coefficients (highest first), then 1.0: (9,) for the
+    # float32 arccos^2 polynomial, (18,) for the float64 chord polynomial
 
     @property
     def n(self) -> int:
@@ -426,7 +473,8 @@ def _prepare(fa: FrameFeatures, fb: FrameFeatures, nu: float, dtype: np.dtype[An
             centre = 0.5 * (both.min(axis=0) + both.max(axis=0))
             x -= centre
             y -= centre
-    consts = np.array([*ARCCOS2_COEFFS, 1.0])
+    coeffs = ARCCOS2_COEFFS if dtype == np.float32 else CHORD2_COEFFS
+    consts = np.array([*coeffs, 1.0])
     return _Prepared(
         root_a=np.ascontiguousarray(root_a, dtype=dtype),
         quat_a=np.ascontiguousarray(fa.rotations, dtype=dtype),
@@ -442,7 +490,8 @@ def _prepare(fa: FrameFeatures, fb: FrameFeatures, nu: float, dtype: np.dtype[An
 # -- kernels -----------------------------------------------------------------------------------
 # numba is imported on first use (not when ``stimuli`` is imported): see _numba_kernels().
 prange: Any = range  # rebound to numba.prange before the kernels are compiled
-_acos2_poly: Any = None  # rebound to the jitted polynomial before the kernels are compiled
+_acos2_poly: Any = None  # rebound to the jitted polynomials before the kernels are compiled
+_chord2_poly: Any = None
 
 
 def _acos2_poly_py(x: Any, c: Any) -> Any:
@@ -456,6 +505,28 @@ def _acos2_poly_py(x: Any, c: Any) -> Any:
     p = p * x + c[6]
     p = p * x + c[7]
     return (c[8] - x) * p
+
+
+def _chord2_poly_py(m: Any, c: Any) -> Any:
+    # m G(m) with G's 17 coefficients c[0..16] (highest first)
+    p = c[0]
+    p = p * m + c[1]
+    p = p * m + c[2]
+    p = p * m + c[3]
+    p = p * m + c[4]
+    p = p * m + c[5]
+    p = p * m + c[6]
+    p = p * m + c[7]
+    p = p * m + c[8]
+    p = p * m + c[9]
+    p = p * m + c[10]
+    p = p * m + c[11]
+    p = p * m + c[12]
+    p = p * m + c[13]
+    p = p * m + c[14]
+    p = p * m + c[15]
+    p = p * m + c[16]
+    return m * p
 
 
 def _poly_kernel_py(
@@ -579,10 +650,13 @@ def _chord_kernel_py(
     quat_bt: Any,
     omega_bt: Any,
     w: Any,
+    c: Any,
     out: Any,
     block: int,
 ) -> None:  # pragma: no cover - compiled by numba; the python body is not run
-    # float64: one row at a time, geodesic angle by the chord form (exact asin, no fastmath)
+    # float64: one row at a time; squared geodesic angle from the squared chord by the
+    # degree-16 polynomial (no fastmath: IEEE order, the same bits in every row subset)
+    lim = c[17] + c[17]  # the squared chord of unit quaternions is at most 2
     n = root_a.shape[0]
     n_root = root_a.shape[1]
     n_q = quat_a.shape[1]
@@ -615,11 +689,12 @@ def _chord_kernel_py(
                     d0, d1, d2, d3 = p0 - b0, p1 - b1, p2 - b2, p3 - b3
                     s0, s1, s2, s3 = p0 + b0, p1 + b1, p2 + b2, p3 + b3
                     chord2 = min(
-                        d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3, s0 * s0 + s1 * s1 + s2 * s2 + s3 * s3
+                        d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3,
+                        s0 * s0 + s1 * s1 + s2 * s2 + s3 * s3,
+                        lim,
                     )
-                    theta = 2.0 * math.asin(min(0.5 * math.sqrt(chord2), 1.0))
                     u0, u1, u2 = o0 - ob0[jj], o1 - ob1[jj], o2 - ob2[jj]
-                    acc[jj] += wk * (theta * theta) + (u0 * u0 + u1 * u1 + u2 * u2)
+                    acc[jj] += wk * _chord2_poly(chord2, c) + (u0 * u0 + u1 * u1 + u2 * u2)
             out[i, j0 : j0 + nb] = acc[:nb]
 
 
@@ -630,7 +705,7 @@ def _numba_kernels() -> tuple[Callable[..., None], Callable[..., None]] | None:
     Compiled lazily on first call of each dtype; ``cache=True`` keeps the machine code in
     ``stimuli/__pycache__`` so later processes load it in well under a second.
     """
-    global prange, _acos2_poly
+    global prange, _acos2_poly, _chord2_poly
     try:
         import numba
     except ImportError:  # pragma: no cover - exercised only where numba is absent
@@ -638,6 +713,7 @@ def _numba_kernels() -> tuple[Callable[..., None], Callable[..., None]] | None:
         return None
     prange = numba.prange
     _acos2_poly = numba.njit(inline="always", fastmath=True, cache=True)(_acos2_poly_py)
+    _chord2_poly = numba.njit(inline="always", cache=True)(_chord2_poly_py)
     poly = numba.njit(parallel=True, fastmath=True, cache=True)(_poly_kernel_py)
     chord = numba.njit(parallel=True, cache=True)(_chord_kernel_py)
     return poly, chord
@@ -723,7 +799,7 @@ def _run(
                     if out.dtype == np.float32:
                         kernels[0](*args, sub.w, sub.consts, out[r0:r1], blk)
                     else:
-                        kernels[1](*args, sub.w, out[r0:r1], blk)
+                        kernels[1](*args, sub.w, sub.consts, out[r0:r1], blk)
             else:
                 for c0 in range(0, m, blk):
                     _numpy_tile(prep, slice(r0, r1), slice(c0, min(c0 + blk, m)), out)

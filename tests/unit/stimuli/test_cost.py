@@ -18,10 +18,13 @@ import stimuli
 from stimuli import quaternion as quat
 from stimuli.cost import (
     ARCCOS2_COEFFS,
+    CHORD2_COEFFS,
     arccos2_poly,
+    chord2_poly,
     cost_matrix,
     cost_rows,
     fit_arccos2,
+    fit_chord2,
     frame_features,
     role_terms,
 )
@@ -78,6 +81,15 @@ def test_arccos2_polynomial_error_bound() -> None:
 
 def test_arccos2_coefficients_are_reproducible() -> None:
     assert_allclose(fit_arccos2(), ARCCOS2_COEFFS, rtol=1e-6, atol=1e-9)
+
+
+def test_chord_polynomial_relative_error_bound() -> None:
+    # the float64 kernel: theta^2 from the squared chord m, relative accuracy down to tiny angles
+    theta = np.concatenate([np.geomspace(1e-9, 1e-2, 1000), np.linspace(1e-2, np.pi / 2, 100001)])
+    m = (2.0 * np.sin(theta / 2.0)) ** 2  # squared chord of two unit quaternions theta apart
+    assert_allclose(chord2_poly(m), theta**2, rtol=2e-14, atol=0)
+    assert chord2_poly(np.array([0.0]))[0] == 0.0
+    assert_allclose(fit_chord2(), CHORD2_COEFFS, rtol=1e-6, atol=1e-12)
 
 
 # -- agreement with the reference ----------------------------------------------------------------
