@@ -31,6 +31,13 @@ angular velocities do not change when the whole motion is turned or moved, so th
 invariant under the floor alignment below in both modes. The root's angular velocity is that of
 its *world* rotation, so a figure turning left does not match one turning right.
 
+Velocity scale. In these units the velocity term dominates at ``nu = 1``: on the Bandai dance
+(original weights) the pose part of ``D`` stays below 9 while fast arm swings (15-25 rad/s)
+push the velocity part into the thousands. The paper's range (0.0993 ... 20.07 for two 10 s
+dance clips) and its finding that ``nu`` from 0 to 100 hardly matters fit velocities *per
+frame* (rad/frame, m/frame) instead; ``nu = 1 / fps**2`` (1/900 at 30 fps) gives exactly that
+scale with this implementation (min 0.25, max 8.9 on two 10 s Bandai dance clips).
+
 Root terms. By default (``floor_aligned=True``) the root is compared in the floor-aligned
 frame, because the stimuli translate B on the floor and turn it about the vertical so that root
 position and heading match at the cut: the root position term keeps only the height
