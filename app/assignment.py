@@ -32,12 +32,14 @@ def group_counts(
 ) -> dict[int, int]:
     """Participants who count towards balance: completed, or in progress and seen recently.
 
-    Excluded sessions and sessions idle for longer than ``timeout`` (abandoned) do not count.
+    Excluded sessions, pilot sessions and sessions idle for longer than ``timeout``
+    (abandoned) do not count.
     """
     rows = session.execute(
         select(Participant.group, func.count())
         .where(
             Participant.study_id == study_id,
+            Participant.pilot.is_(False),
             or_(
                 Participant.status == "completed",
                 (Participant.status == "in_progress") & (Participant.last_seen_at >= now - timeout),

@@ -23,6 +23,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "app.commands.crossval",
     "app.commands.stimuli",
     "app.commands.reproduce",
+    "app.commands.users",
 )
 
 EXIT_USAGE = 2

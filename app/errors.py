@@ -151,15 +151,25 @@ def install_error_handlers(app: FastAPI) -> None:
 class BodySizeLimit:
     """Refuse request bodies larger than ``max_bytes`` (declared or streamed) with 413."""
 
-    def __init__(self, app: ASGIApp, max_bytes: int) -> None:
+    def __init__(
+        self,
+        app: ASGIApp,
+        max_bytes: int,
+        upload_paths: tuple[str, ...] = (),
+        upload_max_bytes: int = 0,
+    ) -> None:
         self.app = app
         self.max_bytes = max_bytes
+        self.upload_paths = upload_paths  # exact paths allowed ``upload_max_bytes`` (uploads)
+        self.upload_max_bytes = upload_max_bytes
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
         limit = self.max_bytes
+        if scope.get("path") in self.upload_paths:
+            limit = max(limit, self.upload_max_bytes)
         for name, value in scope.get("headers", []):
             if name == b"content-length":
                 try:
@@ -167,7 +177,7 @@ class BodySizeLimit:
                 except ValueError:
                     declared = limit + 1
                 if declared > limit:
-                    await self._reject(scope, receive, send, declared)
+                    await self._reject(scope, receive, send, declared, limit)
                     return
         seen = 0
 
@@ -177,16 +187,18 @@ class BodySizeLimit:
             if message["type"] == "http.request":
                 seen += len(message.get("body", b""))
                 if seen > limit:
-                    raise PayloadTooLargeError(self._detail(seen))
+                    raise PayloadTooLargeError(self._detail(seen, limit))
             return message
 
         await self.app(scope, limited_receive, send)
 
-    def _detail(self, size: int) -> str:
-        return f"the request body has {size} bytes; at most {self.max_bytes} are accepted"
+    def _detail(self, size: int, limit: int) -> str:
+        return f"the request body has {size} bytes; at most {limit} are accepted"
 
-    async def _reject(self, scope: Scope, receive: Receive, send: Send, size: int) -> None:
+    async def _reject(
+        self, scope: Scope, receive: Receive, send: Send, size: int, limit: int
+    ) -> None:
         request = Request(scope, receive)
-        exc = PayloadTooLargeError(self._detail(size))
+        exc = PayloadTooLargeError(self._detail(size, limit))
         response = await _app_error(request, exc)
         await response(scope, receive, send)

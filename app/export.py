@@ -10,7 +10,7 @@ from datetime import datetime, timedelta
 from pathlib import Path
 from typing import Any, Literal
 
-from sqlalchemy import select
+from sqlalchemy import ColumnElement, select, true
 from sqlalchemy.orm import Session
 
 from app.catalog import get_study
@@ -161,14 +161,22 @@ def participant_columns(config: StudyConfig) -> tuple[Column, ...]:
     return _PARTICIPANT_FIXED + screening + playback
 
 
+def _cohort(include_pilot: bool) -> ColumnElement[bool]:
+    """The participants an export covers: pilot sessions only when asked for."""
+    return true() if include_pilot else Participant.pilot.is_(False)
+
+
 def _iso(value: datetime | None) -> str | None:
     if value is None:
         return None
     return value.isoformat(timespec="milliseconds").replace("+00:00", "Z")
 
 
-def response_rows(session: Session, study_id: str) -> list[dict[str, Any]]:
-    """One row per answered item, columns exactly :data:`RESPONSE_COLUMNS`."""
+def response_rows(
+    session: Session, study_id: str, *, include_pilot: bool = False
+) -> list[dict[str, Any]]:
+    """One row per answered item, columns exactly :data:`RESPONSE_COLUMNS` (pilot sessions
+    left out unless ``include_pilot``)."""
     stimuli = {
         s.id: s for s in session.scalars(select(Stimulus).where(Stimulus.study_id == study_id))
     }
@@ -176,6 +184,7 @@ def response_rows(session: Session, study_id: str) -> list[dict[str, Any]]:
         select(Response, Participant)
         .join(Participant, Participant.id == Response.participant_id)
         .where(Participant.study_id == study_id)
+        .where(_cohort(include_pilot))
         .order_by(Response.answered_at, Response.id)
     ).all()
     out = []
@@ -208,9 +217,10 @@ def _status(p: Participant, now: datetime, timeout: timedelta) -> str:
 
 
 def participant_rows(
-    session: Session, study_id: str, *, now: datetime | None = None
+    session: Session, study_id: str, *, now: datetime | None = None, include_pilot: bool = False
 ) -> list[dict[str, Any]]:
-    """One row per participant, columns exactly :func:`participant_columns`."""
+    """One row per participant, columns exactly :func:`participant_columns` (pilot sessions
+    left out unless ``include_pilot``)."""
     _, config = get_study(session, study_id)
     now = now or utcnow()
     timeout = timedelta(minutes=config.abandonment_timeout_minutes)
@@ -218,6 +228,7 @@ def participant_rows(
         session.scalars(
             select(Participant)
             .where(Participant.study_id == study_id)
+            .where(_cohort(include_pilot))
             .order_by(Participant.started_at, Participant.id)
         )
     )
@@ -337,12 +348,15 @@ def _write_csv(path: Path, columns: Iterable[Column], rows: list[dict[str, Any]]
             writer.writerow({k: "" if v is None else v for k, v in row.items()})
 
 
-def write_export(session: Session, study_id: str, out_dir: Path, fmt: Format) -> list[Path]:
-    """Write ``responses``, ``participants`` (CSV or JSON) and the codebook into ``out_dir``."""
+def write_export(
+    session: Session, study_id: str, out_dir: Path, fmt: Format, *, include_pilot: bool = False
+) -> list[Path]:
+    """Write ``responses``, ``participants`` (CSV or JSON) and the codebook into ``out_dir``
+    (pilot sessions left out unless ``include_pilot``)."""
     study, config = get_study(session, study_id)
     out_dir.mkdir(parents=True, exist_ok=True)
-    responses = response_rows(session, study_id)
-    participants = participant_rows(session, study_id)
+    responses = response_rows(session, study_id, include_pilot=include_pilot)
+    participants = participant_rows(session, study_id, include_pilot=include_pilot)
     written = []
     if fmt == "csv":
         _write_csv(out_dir / "responses.csv", RESPONSE_COLUMNS, responses)

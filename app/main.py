@@ -10,9 +10,10 @@ from fastapi import FastAPI, Request
 from fastapi.staticfiles import StaticFiles
 from jinja2 import Environment, FileSystemLoader, select_autoescape
 
+from app.auth import install_auth
 from app.db import make_engine, make_sessionmaker
 from app.errors import BodySizeLimit, install_error_handlers
-from app.routes import api, participant
+from app.routes import api, dashboard, labelling, participant
 from app.settings import Settings, get_settings
 from app.study_file import load_study
 
@@ -63,8 +64,18 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     app.state.contact_for = contact_for
     install_error_handlers(app)
-    app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+    install_auth(app)
+    app.add_middleware(
+        BodySizeLimit,
+        max_bytes=settings.max_body_bytes,
+        upload_paths=(labelling.UPLOAD_PATH,),
+        upload_max_bytes=labelling.MAX_UPLOAD_BYTES,
+    )
     app.mount("/static", StaticFiles(directory=PACKAGE_DIR / "static"), name="static")
     app.include_router(api.router)
+    app.include_router(dashboard.router)
+    app.include_router(dashboard.api)
+    app.include_router(labelling.router)
+    app.include_router(labelling.api)
     app.include_router(participant.router)
     return app

@@ -10,11 +10,14 @@ from sqlalchemy import (
     Boolean,
     CheckConstraint,
     DateTime,
+    Double,
     ForeignKey,
     Integer,
     String,
     Text,
     UniqueConstraint,
+    false,
+    true,
 )
 from sqlalchemy.engine import Dialect
 from sqlalchemy.orm import Mapped, mapped_column
@@ -59,6 +62,8 @@ class Study(Base):
     source_path: Mapped[str] = mapped_column(Text)
     manifest: Mapped[dict[str, Any]] = mapped_column(JSON)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    recruitment_open: Mapped[bool] = mapped_column(Boolean, default=True, server_default=true())
+    pilot_mode: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
 
 
 class Stimulus(Base):
@@ -103,6 +108,7 @@ class Participant(Base):
     last_seen_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow, index=True)
     completed_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
     excluded_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    pilot: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
 
     __table_args__ = (
         UniqueConstraint("study_id", "recruiter_label_hash", name="uq_participants_label"),
@@ -217,4 +223,135 @@ class IdempotencyRecord(Base):
 
     __table_args__ = (
         UniqueConstraint("participant_id", "endpoint", "key", name="uq_idempotency_key"),
+    )
+
+
+# --- experimenter side (migration 0002) -------------------------------------------------------
+
+
+class Experimenter(Base):
+    """An experimenter account (argon2 password hash; created from the CLI)."""
+
+    __tablename__ = "experimenters"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    username: Mapped[str] = mapped_column(String(64), unique=True)
+    password_hash: Mapped[str] = mapped_column(String(255))
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    last_login_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+
+
+class ExperimenterSession(Base):
+    """A logged-in browser: the cookie holds a random token, the row its keyed hash."""
+
+    __tablename__ = "experimenter_sessions"
+
+    token_hash: Mapped[str] = mapped_column(String(64), primary_key=True)
+    experimenter_id: Mapped[int] = mapped_column(
+        ForeignKey("experimenters.id", ondelete="CASCADE"), index=True
+    )
+    csrf_token: Mapped[str] = mapped_column(String(64))
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    last_seen_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    expires_at: Mapped[datetime] = mapped_column(UTCDateTime(), index=True)
+
+
+class LoginThrottle(Base):
+    """Failed logins per (account, client address); a lockout survives restarts."""
+
+    __tablename__ = "login_throttles"
+
+    key: Mapped[str] = mapped_column(String(200), primary_key=True)
+    failures: Mapped[int] = mapped_column(Integer, default=0)
+    first_failure_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    locked_until: Mapped[datetime | None] = mapped_column(UTCDateTime())
+
+
+class AuditEntry(Base):
+    """Who did what to which study or participant (withdrawals, exclusions, settings)."""
+
+    __tablename__ = "audit_log"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow, index=True)
+    actor: Mapped[str] = mapped_column(String(64))
+    action: Mapped[str] = mapped_column(String(32))
+    study_id: Mapped[str | None] = mapped_column(String(64))
+    subject: Mapped[str | None] = mapped_column(String(128))
+    detail: Mapped[dict[str, Any]] = mapped_column(JSON)
+
+
+class LibraryMotion(Base):
+    """An uploaded, validated BVH file of the motion library (file under data_dir/library)."""
+
+    __tablename__ = "library_motions"
+
+    name: Mapped[str] = mapped_column(String(128), primary_key=True)
+    file_name: Mapped[str] = mapped_column(String(200))
+    sha256: Mapped[str] = mapped_column(String(64))
+    n_frames: Mapped[int] = mapped_column(Integer)
+    fps: Mapped[float] = mapped_column(Double)
+    n_joints: Mapped[int] = mapped_column(Integer)
+    unmapped: Mapped[list[str]] = mapped_column(JSON)
+    uploaded_by: Mapped[str] = mapped_column(String(64))
+    uploaded_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+
+class TransitionCandidate(Base):
+    """A proposed transition A[i] -> B[j] (library frames at 30 fps) to be labelled."""
+
+    __tablename__ = "transition_candidates"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    clip_a: Mapped[str] = mapped_column(String(128))
+    frame_i: Mapped[int] = mapped_column(Integer)
+    clip_b: Mapped[str] = mapped_column(String(128))
+    frame_j: Mapped[int] = mapped_column(Integer)
+    reason: Mapped[str] = mapped_column(String(32))
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+    __table_args__ = (
+        UniqueConstraint("clip_a", "frame_i", "clip_b", "frame_j", name="uq_candidates_cell"),
+    )
+
+
+class TransitionLabel(Base):
+    """One rater's verdict on a candidate: good, bad or skip (with an optional note)."""
+
+    __tablename__ = "transition_labels"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    candidate_id: Mapped[int] = mapped_column(
+        ForeignKey("transition_candidates.id", ondelete="CASCADE"), index=True
+    )
+    rater: Mapped[str] = mapped_column(String(64))
+    label: Mapped[str] = mapped_column(String(8))
+    note: Mapped[str] = mapped_column(Text, default="")
+    labelled_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+    __table_args__ = (
+        UniqueConstraint("candidate_id", "rater", name="uq_labels_rater"),
+        CheckConstraint("label IN ('good', 'bad', 'skip')", name="ck_labels_label"),
+    )
+
+
+class Job(Base):
+    """A background task (fit, cross-validation, stimulus set) with its progress."""
+
+    __tablename__ = "jobs"
+
+    id: Mapped[str] = mapped_column(String(32), primary_key=True)
+    kind: Mapped[str] = mapped_column(String(16))
+    status: Mapped[str] = mapped_column(String(16), default="queued")
+    params: Mapped[dict[str, Any]] = mapped_column(JSON)
+    done: Mapped[int] = mapped_column(Integer, default=0)
+    total: Mapped[int] = mapped_column(Integer, default=0)
+    message: Mapped[str] = mapped_column(Text, default="")
+    result: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    created_by: Mapped[str] = mapped_column(String(64))
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+
+    __table_args__ = (
+        CheckConstraint("status IN ('queued', 'running', 'done', 'failed')", name="ck_jobs_status"),
     )

@@ -97,7 +97,7 @@ def enrol(
 ) -> Enrolment:
     """Resume this browser's session, refuse a used label, or enrol and assign a new one."""
     now = now or utcnow()
-    lock_study(session, config.id)
+    study = lock_study(session, config.id)
     current = session.get(Participant, token.participant_id) if token is not None else None
     if current is not None and (
         token is None
@@ -141,6 +141,11 @@ def enrol(
             "this study needs a participant id in the link (PROLIFIC_PID or participant)",
             slug="missing-participant-id",
         )
+    if not study.recruitment_open:
+        raise ForbiddenError(
+            "this study is not recruiting at the moment; thank you for your interest",
+            slug="recruitment-closed",
+        )
     nonce = new_nonce()
     participant = Participant(
         id=new_participant_id(),
@@ -157,6 +162,7 @@ def enrol(
         user_agent=(user_agent or "")[:512] or None,
         started_at=now,
         last_seen_at=now,
+        pilot=study.pilot_mode,
     )
     timeout = timedelta(minutes=config.abandonment_timeout_minutes)
     orders: dict[int, str] = {g.number: g.order for g in config.groups}

@@ -28,6 +28,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--format", choices=("csv", "json"), default="csv", dest="fmt")
     parser.add_argument("out_dir", type=Path, metavar="OUT_DIR")
     parser.add_argument("--study", default=None, help="study id (default: the only study)")
+    parser.add_argument(
+        "--include-pilot", action="store_true", help="include pilot sessions (left out by default)"
+    )
     parser.set_defaults(handler=export)
 
 
@@ -47,7 +50,9 @@ def export(args: argparse.Namespace) -> int:
                     return 2
                 study_id = ids[0]
             try:
-                paths = write_export(session, study_id, args.out_dir, args.fmt)
+                paths = write_export(
+                    session, study_id, args.out_dir, args.fmt, include_pilot=args.include_pilot
+                )
             except NotFoundError as exc:
                 sys.stderr.write(f"transition-study export: {exc.detail}\n")
                 return 2

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import argparse
 import logging
+import secrets
 import sys
 from typing import Any
 
 from app.db import make_engine, make_sessionmaker
 from app.schema import upgrade_database
 from app.seeding import seed_study
-from app.settings import get_settings
+from app.settings import Settings, get_settings
 from app.study_file import StudyFileError, load_study
 
 logger = logging.getLogger(__name__)
@@ -32,6 +33,31 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--port", type=int, default=8000, help="port (default %(default)s)")
     parser.add_argument("--no-seed", action="store_true", help="do not create the study if absent")
     parser.set_defaults(handler=run)
+
+
+def _accounts_hint(settings: Settings) -> str:
+    """How to get into the dashboard: nothing when an account exists; in development a demo
+    account with a random password printed once; otherwise the create-user command."""
+    from sqlalchemy import func, select
+
+    from app.auth import create_experimenter
+    from app.models import Experimenter
+
+    engine = make_engine(settings)
+    try:
+        with make_sessionmaker(engine)() as session:
+            if session.scalar(select(func.count()).select_from(Experimenter)):
+                return ""
+            if settings.environment == "development":
+                password = secrets.token_urlsafe(12)
+                create_experimenter(session, "demo", password)
+                return (
+                    "Created the development account 'demo' with password "
+                    f"{password!r} (shown once; development only)\n"
+                )
+    finally:
+        engine.dispose()
+    return "No experimenter account yet: create one with  transition-study create-user NAME\n"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -63,8 +89,9 @@ def run(args: argparse.Namespace) -> int:
         f"Prolific link:     {base}/s/{config.id}/start?PROLIFIC_PID={{{{%PROLIFIC_PID%}}}}"
         "&STUDY_ID={{%STUDY_ID%}}&SESSION_ID={{%SESSION_ID%}}\n"
         f"Anonymous link:    {base}/s/{config.id}/start\n"
-        "There is no experimenter dashboard yet: export the data with\n"
-        f"  transition-study export --format csv out/ --study {config.id}\n\n"
+        f"Experimenter dashboard: {base}/dashboard\n"
+        f"{_accounts_hint(settings)}"
+        f"Export from the command line: transition-study export out/ --study {config.id}\n\n"
     )
     sys.stdout.flush()
     import uvicorn

@@ -1,0 +1,107 @@
+"""The one-zip download: what ``transition-study export`` writes (CSV and JSON tables and the
+codebook, from :mod:`app.export`), plus the study file, the stimulus manifest and a README;
+and the analysis report on the current data."""
+
+from __future__ import annotations
+
+import io
+import json
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from sqlalchemy.orm import Session
+
+from app.catalog import get_study
+from app.export import write_export
+from app.models import utcnow
+
+
+def _readme(study_id: str, title: str, names: list[str], include_pilot: bool) -> str:
+    lines = [
+        f"# Data of study `{study_id}`: {title}",
+        "",
+        f"Exported {utcnow().isoformat(timespec='seconds')} from the experimenter dashboard; "
+        "the tables are exactly what `transition-study export` writes.",
+        "",
+        "Pilot sessions are " + ("included." if include_pilot else "left out."),
+        "Withdrawn participants were deleted from the database and appear nowhere.",
+        "",
+        "| file | content |",
+        "|---|---|",
+    ]
+    meaning = {
+        "responses.csv": "one row per answered item (SPEC §6), CSV",
+        "responses.json": "the same records as JSON",
+        "participants.csv": "one row per participant, CSV",
+        "participants.json": "the same records as JSON",
+        "codebook.json": "every column: type, allowed values, meaning; the study definition",
+        "codebook.md": "the codebook as Markdown",
+        "study.toml": "the study file the study was created from",
+        "study.json": "the validated study definition stored in the database",
+        "stimuli_manifest.json": "how each clip was made (transitions, costs); never shown "
+        "to participants",
+    }
+    lines += [f"| `{n}` | {meaning.get(n, '')} |" for n in names]
+    lines += ["", "Analyse with `transition-study analyze responses.csv --report report.html`.", ""]
+    return "\n".join(lines)
+
+
+def export_zip(session: Session, study_id: str, *, include_pilot: bool = False) -> bytes:
+    """The zip archive of one study's data (bytes)."""
+    study, _ = get_study(session, study_id)
+    with tempfile.TemporaryDirectory(prefix="ts-export-") as tmp:
+        out = Path(tmp)
+        write_export(session, study_id, out, "csv", include_pilot=include_pilot)
+        write_export(session, study_id, out, "json", include_pilot=include_pilot)
+        source = Path(study.source_path)
+        if source.is_file():
+            (out / "study.toml").write_bytes(source.read_bytes())
+        (out / "study.json").write_text(
+            json.dumps(study.config, indent=2, ensure_ascii=False) + "\n", encoding="utf-8"
+        )
+        (out / "stimuli_manifest.json").write_text(
+            json.dumps(study.manifest, indent=2, ensure_ascii=False) + "\n", encoding="utf-8"
+        )
+        names = sorted(p.name for p in out.iterdir())
+        (out / "README.md").write_text(
+            _readme(study.id, study.title, names, include_pilot), encoding="utf-8"
+        )
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+            for name in ["README.md", *names]:
+                zf.write(out / name, arcname=f"{study_id}/{name}")
+    return buf.getvalue()
+
+
+@dataclass(frozen=True, slots=True)
+class Report:
+    """The analysis report (HTML) or why there is none yet."""
+
+    html: str | None
+    error: str | None
+    n_responses: int
+
+
+def analysis_report(session: Session, study_id: str, *, include_pilot: bool = False) -> Report:
+    """The analysis package's HTML report on the current data (as ``analyze --report``)."""
+    import analysis
+
+    get_study(session, study_id)
+    with tempfile.TemporaryDirectory(prefix="ts-report-") as tmp:
+        out = Path(tmp)
+        write_export(session, study_id, out, "csv", include_pilot=include_pilot)
+        csv_path = out / "responses.csv"
+        n = max(0, len(csv_path.read_text(encoding="utf-8").splitlines()) - 1)
+        if n == 0:
+            return Report(None, "there are no answers yet", 0)
+        try:
+            df = analysis.load_responses(csv_path, require_complete=False)
+            result = analysis.analyze(df, drop_incomplete=True)
+            files = analysis.render_report(
+                result, out / "report.html", source=f"study {study_id} (live database)"
+            )
+        except analysis.AnalysisError as exc:
+            return Report(None, str(exc), n)
+        return Report(Path(files.html_path).read_text(encoding="utf-8"), None, n)

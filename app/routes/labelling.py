@@ -1,0 +1,215 @@
+"""Motion library, labelling and fitting pages: BVH upload, candidates, the keyboard
+labelling page, agreement (Cohen's kappa), the labels CSV, and background jobs."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, Depends, Request
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
+
+from app import labelling_service as svc
+from app.auth import CurrentExperimenter, current_experimenter
+from app.deps import SessionDep, SettingsDep
+from app.errors import AppError, InvalidResponseError
+from app.routes.dashboard import FormDep, render, see_other
+
+router = APIRouter(tags=["experimenter"])
+api = APIRouter(
+    prefix="/api/experimenter",
+    tags=["experimenter"],
+    dependencies=[Depends(current_experimenter)],
+)
+UPLOAD_PATH = "/dashboard/library"
+MAX_UPLOAD_BYTES = 64 * 1024 * 1024
+
+
+def _library_page(
+    request: Request,
+    user: Any,
+    session: Any,
+    *,
+    error: str | None = None,
+    added: str | None = None,
+    status_code: int = 200,
+) -> HTMLResponse:
+    return render(
+        request,
+        "library.html",
+        user,
+        motions=svc.library(session),
+        error=error,
+        added=added,
+        status_code=status_code,
+    )
+
+
+@router.get("/dashboard/library", response_class=HTMLResponse)
+def show_library(request: Request, user: CurrentExperimenter, session: SessionDep) -> HTMLResponse:
+    """The motion library with the BVH upload form."""
+    return _library_page(request, user, session, added=request.query_params.get("added"))
+
+
+@router.post("/dashboard/library")
+async def upload_motion(
+    request: Request, user: CurrentExperimenter, session: SessionDep, settings: SettingsDep
+) -> Response:
+    """Add BVH files to the library; a malformed file is reported with file and line."""
+    form = await request.form()
+    files = [f for f in form.getlist("bvh") if not isinstance(f, str)]
+    if not files:
+        return _library_page(
+            request, user, session, error="choose one or more .bvh files", status_code=422
+        )
+    added = []
+    for upload in files:
+        blob = await upload.read()
+        try:
+            row = svc.add_motion(
+                session, settings, upload.filename or "upload.bvh", blob, actor=user.username
+            )
+        except AppError as exc:
+            session.rollback()
+            return _library_page(request, user, session, error=exc.detail, status_code=422)
+        added.append(row.name)
+    return see_other(f"/dashboard/library?added={','.join(added)}")
+
+
+@router.get("/dashboard/labelling", response_class=HTMLResponse)
+def show_labelling(
+    request: Request, user: CurrentExperimenter, session: SessionDep
+) -> HTMLResponse:
+    """Labelling progress, agreement between raters, jobs."""
+    return render(
+        request,
+        "labelling.html",
+        user,
+        progress=svc.progress(session),
+        agreement=svc.agreement(session),
+        jobs=svc.jobs(session),
+        motions=svc.library(session),
+        fit_jobs=[j for j in svc.jobs(session) if j.kind in ("fit", "crossval") and j.result],
+    )
+
+
+@router.get("/dashboard/labelling/next")
+def next_label(user: CurrentExperimenter, session: SessionDep) -> Response:
+    """The next candidate this rater has not labelled."""
+    cand = svc.next_candidate(session, user.username)
+    if cand is None:
+        return see_other("/dashboard/labelling?all_done=1")
+    return see_other(f"/dashboard/labelling/candidates/{cand.id}")
+
+
+@router.get("/dashboard/labelling/candidates/{candidate_id}", response_class=HTMLResponse)
+def show_candidate(
+    candidate_id: int, request: Request, user: CurrentExperimenter, session: SessionDep
+) -> HTMLResponse:
+    """Play one proposed transition; mark it good (G), bad (B) or skip (S)."""
+    from sqlalchemy import select
+
+    from app.models import TransitionLabel
+
+    cand = svc.candidate(session, candidate_id)
+    mine = session.scalars(
+        select(TransitionLabel).where(
+            TransitionLabel.candidate_id == cand.id, TransitionLabel.rater == user.username
+        )
+    ).first()
+    return render(request, "label.html", user, cand=cand, mine=mine, progress=svc.progress(session))
+
+
+@router.post("/dashboard/labelling/candidates/{candidate_id}")
+def submit_label(
+    candidate_id: int, user: CurrentExperimenter, session: SessionDep, form: FormDep
+) -> Response:
+    """Store this rater's label, then go to the next unlabelled candidate."""
+    svc.save_label(
+        session, candidate_id, user.username, form.get("label", ""), form.get("note", "")
+    )
+    return see_other("/dashboard/labelling/next")
+
+
+@api.get("/candidates/{candidate_id}/clip")
+def read_candidate_clip(
+    candidate_id: int, session: SessionDep, settings: SettingsDep
+) -> JSONResponse:
+    """Player JSON of a candidate transition (a few seconds around the cut)."""
+    cand = svc.candidate(session, candidate_id)
+    return JSONResponse(
+        svc.candidate_clip(session, settings, cand), headers={"Cache-Control": "no-store"}
+    )
+
+
+@router.get("/dashboard/labelling/labels.csv")
+def download_labels(
+    user: CurrentExperimenter, session: SessionDep, rater: str | None = None
+) -> Response:
+    """The labelled-transitions CSV the fitting reads (skips left out)."""
+    del user
+    return Response(
+        svc.labels_csv(session, rater or None),
+        media_type="text/csv; charset=utf-8",
+        headers={
+            "Content-Disposition": 'attachment; filename="labelled-transitions.csv"',
+            "Cache-Control": "no-store",
+        },
+    )
+
+
+@router.post("/dashboard/labelling/jobs")
+def submit_job(
+    request: Request,
+    user: CurrentExperimenter,
+    settings: SettingsDep,
+    form: FormDep,
+) -> Response:
+    """Start a background job: propose, fit, crossval or stimuli."""
+    kind = form.get("kind", "")
+    params: dict[str, Any] = {}
+    try:
+        if form.get("nu"):
+            params["nu"] = float(form["nu"])
+    except ValueError as exc:
+        raise InvalidResponseError("nu must be a number", slug="bad-nu") from exc
+    for name in ("rater", "fit_job", "motion", "second_motion"):
+        if form.get(name):
+            params[name] = form[name]
+    job = svc.start_job(request.app.state.sessionmaker, settings, kind, params, actor=user.username)
+    return see_other(f"/dashboard/labelling/jobs/{job.id}")
+
+
+@router.get("/dashboard/labelling/jobs/{job_id}", response_class=HTMLResponse)
+def show_job(
+    job_id: str, request: Request, user: CurrentExperimenter, session: SessionDep
+) -> HTMLResponse:
+    """A job's progress (updates itself) and result."""
+    import json
+
+    row = svc.job(session, job_id)
+    return render(
+        request,
+        "job.html",
+        user,
+        job=row,
+        result_json=json.dumps(row.result, indent=2) if row.result else "",
+    )
+
+
+@api.get("/jobs/{job_id}")
+def read_job(job_id: str, session: SessionDep) -> JSONResponse:
+    """A job's status and progress (polled by its page)."""
+    return JSONResponse(
+        svc.job_json(svc.job(session, job_id)), headers={"Cache-Control": "no-store"}
+    )
+
+
+@router.get("/dashboard/stimulus-sets/{job_id}/{file_name}")
+def download_stimulus_file(
+    job_id: str, file_name: str, user: CurrentExperimenter, settings: SettingsDep
+) -> Response:
+    """A file of a generated stimulus set (clip JSON/BVH, manifest, cost images)."""
+    del user
+    return FileResponse(
+        svc.stimulus_set_file(settings, job_id, file_name), headers={"Cache-Control": "no-store"}
+    )

@@ -1,0 +1,68 @@
+"""Helpers for the experimenter-side API tests: accounts and a logged-in client."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Any
+
+import httpx
+
+from app.auth import create_experimenter
+from app.db import make_engine, make_sessionmaker
+from app.settings import Settings
+
+PASSWORD = "correct horse battery"
+_CSRF_RE = re.compile(r'name="csrf_token" value="([^"]+)"')
+_META_RE = re.compile(r'<meta name="csrf-token" content="([^"]+)">')
+
+
+def add_user(settings: Settings, name: str = "alice", password: str = PASSWORD) -> None:
+    """Create an experimenter account in ``settings``' database."""
+    engine = make_engine(settings)
+    try:
+        with make_sessionmaker(engine)() as session:
+            create_experimenter(session, name, password)
+    finally:
+        engine.dispose()
+
+
+def login_form(
+    http: Any, username: str, password: str, next_path: str = "/dashboard"
+) -> httpx.Response:
+    """GET the login page, then POST the form with its CSRF token."""
+    page = http.get("/dashboard/login")
+    match = _CSRF_RE.search(page.text)
+    assert match, page.text
+    return http.post(
+        "/dashboard/login",
+        data={
+            "csrf_token": match.group(1),
+            "username": username,
+            "password": password,
+            "next": next_path,
+        },
+    )
+
+
+@dataclass
+class Session:
+    """A logged-in experimenter on a client."""
+
+    http: Any
+    csrf: str = ""
+
+    def login(self, username: str = "alice", password: str = PASSWORD) -> httpx.Response:
+        resp = login_form(self.http, username, password)
+        assert resp.status_code == 303, resp.text
+        page = self.http.get("/dashboard")
+        match = _META_RE.search(page.text)
+        assert match, page.text
+        self.csrf = match.group(1)
+        return resp
+
+    def post(self, url: str, data: dict[str, str] | None = None, **kw: Any) -> httpx.Response:
+        return self.http.post(url, data={"csrf_token": self.csrf, **(data or {})}, **kw)
+
+    def get(self, url: str, **kw: Any) -> httpx.Response:
+        return self.http.get(url, **kw)
