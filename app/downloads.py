@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import io
 import json
+import logging
 import tempfile
 import zipfile
 from dataclasses import dataclass
@@ -16,6 +17,8 @@ from sqlalchemy.orm import Session
 from app.catalog import get_study
 from app.export import write_export
 from app.models import utcnow
+
+logger = logging.getLogger(__name__)
 
 
 def _readme(study_id: str, title: str, names: list[str], include_pilot: bool) -> str:
@@ -104,4 +107,7 @@ def analysis_report(session: Session, study_id: str, *, include_pilot: bool = Fa
             )
         except analysis.AnalysisError as exc:
             return Report(None, str(exc), n)
+        except (ArithmeticError, ValueError) as exc:  # degenerate data the analysis trips on
+            logger.exception("analysis report on study %s failed", study_id)
+            return Report(None, f"the analysis failed on the current data ({exc})", n)
         return Report(Path(files.html_path).read_text(encoding="utf-8"), None, n)

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import httpx
+from fastapi.testclient import TestClient
 
 from app.auth import create_experimenter
 from app.db import make_engine, make_sessionmaker
@@ -28,7 +29,7 @@ def add_user(settings: Settings, name: str = "alice", password: str = PASSWORD) 
 
 
 def login_form(
-    http: Any, username: str, password: str, next_path: str = "/dashboard"
+    http: TestClient, username: str, password: str, next_path: str = "/dashboard"
 ) -> httpx.Response:
     """GET the login page, then POST the form with its CSRF token."""
     page = http.get("/dashboard/login")
@@ -49,7 +50,7 @@ def login_form(
 class Session:
     """A logged-in experimenter on a client."""
 
-    http: Any
+    http: TestClient
     csrf: str = ""
 
     def login(self, username: str = "alice", password: str = PASSWORD) -> httpx.Response:

@@ -1,0 +1,324 @@
+"""The dashboard's services through the routes: live enrolment, pilot mode, recruitment,
+exclusion, withdrawal, the data zip (against the database and `transition-study export`),
+the analysis report, study creation and the create-user command."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import zipfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from conftest import CLIP_FRAMES, Bot, fake_stimulus_set
+from experimenter_support import PASSWORD, Session, add_user, login_form
+from fastapi.testclient import TestClient
+from sqlalchemy import func, select
+
+from app.cli import main as cli_main
+from app.db import make_engine, make_sessionmaker
+from app.export import write_export
+from app.models import AuditEntry, Participant, Response
+from app.settings import Settings, get_settings
+
+DEMO_TOML = Path(__file__).resolve().parents[2] / "app" / "studies" / "demo.toml"
+
+
+@pytest.fixture
+def exp(seeded: Settings, app_client: Callable[[Settings], TestClient]) -> Iterator[Session]:
+    """A logged-in experimenter on a client of its own (the bots clear their cookies)."""
+    add_user(seeded)
+    with app_client(seeded) as http:
+        s = Session(http)
+        s.login()
+        yield s
+
+
+def _enrolment(exp: Session) -> dict[str, Any]:
+    resp = exp.get("/api/experimenter/studies/demo/enrolment")
+    assert resp.status_code == 200
+    data: dict[str, Any] = resp.json()
+    return data
+
+
+def _complete(
+    bot: Callable[[], Bot], label: str, *, drawn: int = CLIP_FRAMES, seed: int = 0
+) -> Bot:
+    b = bot()
+    b.start(participant=label)
+    if drawn != CLIP_FRAMES:
+        b.advance_to("example_walk")
+        assert b.watch("example_walk", frames_drawn=drawn).status_code == 201
+        assert b.post_form("example_walk", {}).status_code == 303
+    items = ("quality", "natural", "realistic", "noticeable")
+    b.advance_to("done", {item: (seed * 3 + k) % 5 for k, item in enumerate(items)})
+    return b
+
+
+def _db_count(settings: Settings, model: Any, *where: Any) -> int:
+    engine = make_engine(settings)
+    try:
+        with make_sessionmaker(engine)() as session:
+            return int(session.scalar(select(func.count()).select_from(model).where(*where)) or 0)
+    finally:
+        engine.dispose()
+
+
+def test_enrolment_counts_follow_the_participants(
+    exp: Session, bot: Callable[[], Bot], seeded: Settings
+) -> None:
+    before = _enrolment(exp)
+    assert before["total"] == 0
+    assert before["completions"] == []
+    for k in range(3):
+        _complete(bot, f"done-{k}", drawn=CLIP_FRAMES - 2 if k == 0 else CLIP_FRAMES)
+    started = bot()
+    started.start(participant="halfway")
+    started.advance_to("instructions")
+    after = _enrolment(exp)
+    groups = after["groups"]
+    assert sum(g["started"] for g in groups.values()) == 4
+    assert sum(g["completed"] for g in groups.values()) == 3
+    assert sum(g["in_progress"] for g in groups.values()) == 1
+    assert sorted(after["balance"].values()) == [2, 2]
+    assert after["imbalance"] == 0
+    assert [c["n"] for c in after["completions"]] == [1, 2, 3]
+    assert after["median_duration_s"] is not None
+    assert after["median_duration_s"] >= 0
+    assert after["playback"]["frames_dropped"] == 2
+    assert len(after["playback"]["participants_with_drops"]) == 1
+    # the numbers agree with the database
+    assert _db_count(seeded, Participant, Participant.status == "completed") == 3
+    page = exp.get("/dashboard/studies/demo")
+    assert page.status_code == 200
+    assert 'id="completions-chart"' in page.text
+    assert "/static/js/dashboard.js" in page.text
+
+
+def test_participants_are_shown_by_pseudonymous_id_only(
+    exp: Session, bot: Callable[[], Bot]
+) -> None:
+    b = _complete(bot, "RECRUITER-LABEL-42")
+    listing = exp.get("/dashboard/studies/demo/participants")
+    assert listing.status_code == 200
+    assert "RECRUITER-LABEL-42" not in listing.text
+    ids = {r["id"] for r in _participants(exp)}
+    assert len(ids) == 1
+    (pid,) = ids
+    assert pid.startswith("p_")
+    detail = exp.get(f"/dashboard/studies/demo/participants/{pid}")
+    assert detail.status_code == 200
+    assert "RECRUITER-LABEL-42" not in detail.text
+    assert "looks_better" in detail.text  # the answers
+    assert "Playback record" in detail.text
+    assert b.token not in detail.text
+
+
+def _participants(exp: Session) -> list[dict[str, Any]]:
+    page = exp.get("/dashboard/studies/demo/participants").text
+    import re
+
+    return [{"id": m} for m in re.findall(r"/participants/(p_[0-9a-f]+)\"", page)]
+
+
+def test_pilot_sessions_are_marked_and_left_out_of_balance_and_exports(
+    exp: Session, bot: Callable[[], Bot], seeded: Settings, tmp_path: Path
+) -> None:
+    assert exp.post("/dashboard/studies/demo/pilot", {"state": "on"}).status_code == 303
+    _complete(bot, "pilot-1")
+    assert exp.post("/dashboard/studies/demo/pilot", {"state": "off"}).status_code == 303
+    real = _complete(bot, "real-1")
+    del real
+    numbers = _enrolment(exp)
+    assert numbers["pilot_sessions"] == 1
+    assert numbers["total"] == 1
+    assert sum(numbers["balance"].values()) == 1
+    assert _db_count(seeded, Participant, Participant.pilot.is_(True)) == 1
+    engine = make_engine(seeded)
+    with make_sessionmaker(engine)() as session:
+        write_export(session, "demo", tmp_path / "default", "csv")
+        write_export(session, "demo", tmp_path / "all", "csv", include_pilot=True)
+    engine.dispose()
+    default = list(csv.DictReader((tmp_path / "default" / "participants.csv").open()))
+    everyone = list(csv.DictReader((tmp_path / "all" / "participants.csv").open()))
+    assert len(default) == 1
+    assert len(everyone) == 2
+    zipped = _zip(exp)
+    assert len(list(csv.DictReader(io.StringIO(zipped["participants.csv"])))) == 1
+    with_pilot = _zip(exp, "?include_pilot=true")
+    assert len(list(csv.DictReader(io.StringIO(with_pilot["participants.csv"])))) == 2
+    assert "Pilot sessions are included." in with_pilot["README.md"]
+
+
+def test_closed_recruitment_refuses_new_participants_but_lets_others_continue(
+    exp: Session, bot: Callable[[], Bot], counts: Callable[[], dict[str, int]]
+) -> None:
+    early = bot()
+    early.start(participant="early")
+    assert exp.post("/dashboard/studies/demo/recruitment", {"state": "closed"}).status_code == 303
+    before = counts()
+    late = bot()
+    resp = late.start(participant="late")
+    assert resp.status_code == 403
+    assert "RECRUITMENT_CLOSED" in resp.text
+    assert counts() == before
+    assert early.start(participant="early").status_code == 303  # resumes
+    early.advance_to("done")
+    assert exp.post("/dashboard/studies/demo/recruitment", {"state": "open"}).status_code == 303
+    assert bot().start(participant="late").status_code == 303
+
+
+def test_exclude_marks_the_participant_and_is_logged(
+    exp: Session, bot: Callable[[], Bot], seeded: Settings
+) -> None:
+    _complete(bot, "to-exclude")
+    (pid,) = [r["id"] for r in _participants(exp)]
+    url = f"/dashboard/studies/demo/participants/{pid}/exclude"
+    assert exp.post(url, {"reason": ""}).status_code == 422
+    assert exp.post(url, {"reason": "answered in 3 seconds"}).status_code == 303
+    assert exp.post(url, {"reason": "again"}).status_code == 409
+    zipped = _zip(exp)
+    (row,) = list(csv.DictReader(io.StringIO(zipped["participants.csv"])))
+    assert row["status"] == "excluded"
+    assert "answered in 3 seconds" in row["exclusion_reason"]
+    assert _db_count(seeded, AuditEntry, AuditEntry.action == "exclude") == 1
+    assert "answered in 3 seconds" in exp.get("/dashboard/audit").text
+
+
+def test_withdraw_deletes_the_data_logs_it_and_exports_respect_it(
+    exp: Session, bot: Callable[[], Bot], seeded: Settings, counts: Callable[[], dict[str, int]]
+) -> None:
+    _complete(bot, "stays")
+    _complete(bot, "leaves")
+    ids = [r["id"] for r in _participants(exp)]
+    leaving = ids[0]  # newest first: "leaves"
+    before = counts()
+    url = f"/dashboard/studies/demo/participants/{leaving}/withdraw"
+    wrong = exp.post(url, {"confirm": "not-the-id"})
+    assert wrong.status_code == 422
+    assert counts() == before
+    assert exp.post(url, {"confirm": leaving, "reason": "asked by email"}).status_code == 303
+    after = counts()
+    assert after["participants"] == before["participants"] - 1
+    assert after["responses"] < before["responses"]
+    assert _db_count(seeded, Response, Response.participant_id == leaving) == 0
+    entry_count = _db_count(seeded, AuditEntry, AuditEntry.action == "withdraw")
+    assert entry_count == 1
+    zipped = _zip(exp)
+    assert all(leaving not in text for text in zipped.values())
+    assert exp.get(f"/dashboard/studies/demo/participants/{leaving}").status_code == 404
+
+
+def _zip(exp: Session, query: str = "") -> dict[str, str]:
+    resp = exp.get(f"/dashboard/studies/demo/download.zip{query}")
+    assert resp.status_code == 200
+    assert resp.headers["content-type"] == "application/zip"
+    with zipfile.ZipFile(io.BytesIO(resp.content)) as zf:
+        return {Path(n).name: zf.read(n).decode("utf-8") for n in zf.namelist()}
+
+
+def test_zip_holds_the_export_files_and_matches_the_database(
+    exp: Session, bot: Callable[[], Bot], seeded: Settings, tmp_path: Path
+) -> None:
+    for k in range(2):
+        _complete(bot, f"z-{k}")
+    files = _zip(exp)
+    assert set(files) == {
+        "README.md",
+        "responses.csv",
+        "responses.json",
+        "participants.csv",
+        "participants.json",
+        "codebook.json",
+        "codebook.md",
+        "study.toml",
+        "study.json",
+        "stimuli_manifest.json",
+    }
+    engine = make_engine(seeded)
+    with make_sessionmaker(engine)() as session:
+        n_responses = int(session.scalar(select(func.count()).select_from(Response)) or 0)
+        ids = set(session.scalars(select(Participant.id)))
+        write_export(session, "demo", tmp_path / "cli", "csv")
+        write_export(session, "demo", tmp_path / "cli", "json")
+    engine.dispose()
+    rows = list(csv.DictReader(io.StringIO(files["responses.csv"])))
+    assert len(rows) == n_responses == len(json.loads(files["responses.json"]))
+    assert {r["participant_id"] for r in rows} == ids
+    for name in ("responses.csv", "participants.csv", "responses.json", "codebook.md"):
+        assert files[name] == (tmp_path / "cli" / name).read_bytes().decode("utf-8"), name
+    assert files["study.toml"] == DEMO_TOML.read_bytes().decode("utf-8")
+    assert json.loads(files["stimuli_manifest.json"]) == {"generator": "tests"}
+    for name in files:
+        if name != "README.md":
+            assert f"`{name}`" in files["README.md"]
+
+
+def test_report_page_without_data_says_why(exp: Session) -> None:
+    resp = exp.get("/dashboard/studies/demo/report")
+    assert resp.status_code == 200
+    assert "there are no answers yet" in resp.text
+
+
+def test_report_page_renders_the_analysis_report(exp: Session, bot: Callable[[], Bot]) -> None:
+    for k in range(6):
+        _complete(bot, f"r-{k}", seed=k)
+    resp = exp.get("/dashboard/studies/demo/report")
+    assert resp.status_code == 200
+    assert "report-unavailable" not in resp.text
+    assert "ANOVA" in resp.text
+    assert "script-src" not in resp.headers["content-security-policy"]
+
+
+def test_create_a_study_from_an_uploaded_study_file(exp: Session, seeded: Settings) -> None:
+    exp.http.app.state.stimulus_builder = fake_stimulus_set
+    text = DEMO_TOML.read_text(encoding="utf-8").replace('id = "demo"', 'id = "second"', 1)
+    assert 'id = "second"' in text
+    resp = exp.post(
+        "/dashboard/studies",
+        files={"study_file": ("second.toml", text.encode(), "application/toml")},
+    )
+    assert resp.status_code == 303, resp.text
+    assert resp.headers["location"] == "/dashboard/studies/second"
+    assert exp.get("/dashboard/studies/second").status_code == 200
+    again = exp.post(
+        "/dashboard/studies",
+        files={"study_file": ("second.toml", text.encode(), "application/toml")},
+    )
+    assert again.status_code == 409
+    bad = exp.post(
+        "/dashboard/studies",
+        files={"study_file": ("bad.toml", b'id = "x"\n', "application/toml")},
+    )
+    assert bad.status_code == 422
+    assert "invalid study file" in bad.text
+    assert (seeded.data_dir / "studies" / "second.toml").read_text(encoding="utf-8") == text
+
+
+def test_create_user_command_reads_the_password_from_stdin(
+    seeded: Settings,
+    monkeypatch: pytest.MonkeyPatch,
+    app_client: Callable[[Settings], TestClient],
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    monkeypatch.setenv("TS_DATABASE_URL", seeded.database_url)
+    monkeypatch.setenv("TS_DATA_DIR", str(seeded.data_dir))
+    monkeypatch.setenv("TS_SECRET_KEY", seeded.secret_key.get_secret_value())
+    monkeypatch.setenv("TS_ENVIRONMENT", "test")
+    get_settings.cache_clear()
+    try:
+        monkeypatch.setattr("sys.stdin", io.StringIO("short\n"))
+        assert cli_main(["create-user", "bob", "--password-stdin"]) == 2
+        assert "at least 10" in capsys.readouterr().err
+        monkeypatch.setattr("sys.stdin", io.StringIO(PASSWORD + "\n"))
+        assert cli_main(["create-user", "bob", "--password-stdin"]) == 0
+        monkeypatch.setattr("sys.stdin", io.StringIO(PASSWORD + "\n"))
+        assert cli_main(["create-user", "bob", "--password-stdin"]) == 2
+        assert "already a user" in capsys.readouterr().err
+    finally:
+        get_settings.cache_clear()
+    with app_client(seeded) as http:
+        assert login_form(http, "bob", PASSWORD).status_code == 303
