@@ -418,6 +418,7 @@ def _labels_and_motions(
     if not labels:
         raise StimuliError("there are no good/bad labels yet; label some candidates first")
     library_motions = motions(session, settings)
+    session.commit()  # end the read transaction: SQLite writers (progress) must not wait
     return labels, {n: m for n, m in library_motions.items() if n in _clips(labels)}
 
 
@@ -432,6 +433,7 @@ def _run_propose(
     from stimuli.proposals import propose_candidates
 
     library_motions = motions(session, settings)
+    session.commit()  # end the read transaction before the long computation
     if not library_motions:
         raise StimuliError("the motion library is empty; upload BVH files first")
     found = propose_candidates(
@@ -505,6 +507,7 @@ def _run_stimuli(
         raise StimuliError(f"motion {name_a!r} / {name_b!r} is not in the library")
     a = load_motion(settings, rows[name_a])
     b = load_motion(settings, rows[name_b]) if name_b else None
+    session.commit()  # end the read transaction before the long computation
     weight_sets = (ORIGINAL, fitted)
     report(0, 3, "searching the optimal transitions")
     clips = stimulus_pair(a, b, weight_sets=weight_sets)
