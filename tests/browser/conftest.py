@@ -9,13 +9,23 @@ from __future__ import annotations
 import json
 import os
 import shutil
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
+from participant import FLOW_CLIP_FRAMES
+from player_clips import clip_from_positions, walk_positions
 from player_site import ORIGIN, PlayerSite
 from playwright.sync_api import Page
+
+from app.db import make_engine, make_sessionmaker
+from app.schema import upgrade_database
+from app.seeding import seed_study
+from app.settings import Settings
+from app.stimulus_set import CLIP_NAMES, StimulusSet
+from app.study_file import StudyConfig, load_study
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "test-artifacts"
@@ -137,3 +147,59 @@ def fake_vsync(page: Page) -> Callable[..., None]:
         page.add_init_script(FAKE_VSYNC_JS.replace("__CONFIG__", json.dumps(cfg)))
 
     return install
+
+
+# ---------------------------------------------------------------- the study server's clips
+SECRET = "browser-test-secret-0123456789abcdef0123"
+
+
+def walking_stimulus_set(
+    config: StudyConfig, clip_ids: Mapping[str, str], n_frames: int = FLOW_CLIP_FRAMES
+) -> StimulusSet:
+    """Four short walking clips (made in the tests, not by the motion library); the example of
+    a bad transition jumps back 0.5 m and turns 40 degrees halfway through."""
+    clips: dict[str, dict[str, Any]] = {}
+    for k, name in enumerate(CLIP_NAMES):
+        pos = walk_positions(n_frames, 30.0, speed_m_s=1.0 + 0.1 * k)
+        if name == "example_bad":
+            half = n_frames // 2
+            c, s = np.cos(np.radians(40.0)), np.sin(np.radians(40.0))
+            tail = pos[half:] - pos[half, 0]
+            x, z = tail[..., 0].copy(), tail[..., 2].copy()
+            tail[..., 0], tail[..., 2] = c * x + s * z, -s * x + c * z
+            pos[half:] = tail + pos[half, 0] - np.array([0.5, 0.0, 0.0])
+        clips[name] = clip_from_positions(clip_ids[name], pos, 30.0)
+    half = n_frames // 2
+    details = {name: {"i": half, "j": half + 40} for name in CLIP_NAMES}
+    return StimulusSet(clips=clips, details=details, manifest={"generator": "tests/browser"})
+
+
+@pytest.fixture
+def study(request: pytest.FixtureRequest, tmp_path: Path) -> Settings:
+    """Settings of a fresh, migrated SQLite database holding the packaged demo study, seeded with
+    :func:`walking_stimulus_set` (for the live server of ``tests/conftest.py``).
+
+    Clips have ``FLOW_CLIP_FRAMES`` frames (1 s); a test chooses another length with
+    ``@pytest.mark.parametrize("study", [n_frames], indirect=True)``.
+    """
+    n_frames = int(getattr(request, "param", FLOW_CLIP_FRAMES))
+    settings = Settings(
+        database_url=f"sqlite:///{tmp_path}/study.db",
+        data_dir=tmp_path / "var",
+        secret_key=SECRET,  # type: ignore[arg-type]
+        environment="test",
+    )
+    upgrade_database(settings)
+    engine = make_engine(settings)
+    try:
+        with make_sessionmaker(engine)() as session:
+            seed_study(
+                session,
+                settings,
+                load_study(settings.study_file),
+                source_path=settings.study_file,
+                builder=lambda config, ids: walking_stimulus_set(config, ids, n_frames),
+            )
+    finally:
+        engine.dispose()
+    return settings

@@ -42,9 +42,6 @@
     return n > 1e-12 ? scale(a, 1 / n) : [0, 0, 0];
   }
   function clamp(x, lo, hi) { return x < lo ? lo : x > hi ? hi : x; }
-  function mixRgb(a, b, t) {
-    return [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t];
-  }
   function rgb(c, alpha) {
     var r = Math.round(clamp(c[0], 0, 255));
     var g = Math.round(clamp(c[1], 0, 255));
@@ -230,7 +227,7 @@
   }
 
   /** Prepare the per-clip figure: radii, colours by body side, the head sphere. */
-  function figureOf(clip) {
+  function figureOf(clip, data) {
     var p = clip.points.length;
     var isParent = new Array(p).fill(false);
     clip.bones.forEach(function (b) { isParent[b[0]] = true; });
@@ -239,7 +236,10 @@
     clip.bones.forEach(function (b, i) {
       var child = clip.points[b[1]].toLowerCase();
       var parent = clip.points[b[0]].toLowerCase();
-      if (!isParent[b[1]] && (child.indexOf("head") >= 0 || parent.indexOf("head") >= 0)) head = i;
+      if (!isParent[b[1]] && (child.indexOf("head") >= 0 || parent.indexOf("head") >= 0)) {
+        var d = [0, 1, 2].map(function (k) { return data[3 * b[1] + k] - data[3 * b[0] + k]; });
+        if (norm(d) < 0.4) head = i; // a head, not a whole figure drawn as one bone
+      }
     });
     return {
       radii: radii,
@@ -498,7 +498,7 @@
     for (var f = 0; f < clip.n_frames; f++) data.set(clip.frames[f], f * p * 3);
     this.clip = clip;
     this._data = data;
-    this._figure = figureOf(clip);
+    this._figure = figureOf(clip, data);
     this._camera = makeCamera(clip, data, this._figure);
     this._light = lightDirection(this._camera);
     this._resize(true);

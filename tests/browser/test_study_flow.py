@@ -1,0 +1,301 @@
+"""Scripted participants in chromium against a live study server (uvicorn subprocess, SQLite,
+the packaged demo study seeded with 1 s walking clips): the whole flow in both order groups and
+the rows it leaves in the export, and the ways people leave the happy path (reload mid-clip,
+double submit, a second tab, going back, exclusion at screening, the server killed mid-study)."""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+from participant import (
+    CLIP_STEPS,
+    COMPARISON,
+    FLOW_CLIP_FRAMES,
+    RATINGS_1,
+    RATINGS_2,
+    STUDY,
+    BrowserParticipant,
+    export_csv,
+    participant_rows,
+)
+from PIL import Image
+from playwright.sync_api import Browser, expect
+
+from app.settings import Settings
+
+pytestmark = pytest.mark.browser
+Server = Any  # tests/conftest.py's LiveServer: .url, .kill(), .start()
+StartServer = Callable[[Settings], Server]
+CODE = "TS-DEMO-2003"
+# the detours below need clips, not their length: 1/3 s clips keep the suite short
+short_clips = pytest.mark.parametrize("study", [10], indirect=True, ids=["10-frame-clips"])
+
+
+def new_participant(browser: Browser, server: Server) -> BrowserParticipant:
+    context = browser.new_context(viewport={"width": 1000, "height": 900})
+    return BrowserParticipant(context.new_page(), server.url)
+
+
+def test_whole_study_in_both_order_groups_and_the_export(
+    browser: Browser, study: Settings, live_server: StartServer, artifacts: Path, tmp_path: Path
+) -> None:
+    server = live_server(study)
+    bots = [new_participant(browser, server) for _ in range(2)]
+    for k, bot in enumerate(bots):
+        bot.start(f"bot-{k}")
+        bot.run_to("clip_1")
+        if k == 0:  # the clip page mid-clip, for the record
+            bot.clips_seen["clip_1"] = bot.clip_id()
+            bot.page.evaluate("document.getElementById('play-button').click()")
+            bot.page.wait_for_timeout(500)
+            bot.page.screenshot(path=str(artifacts / "flow-clip-page.png"), full_page=True)
+            shot = Image.open(io.BytesIO(bot.page.locator("#player").screenshot()))
+            assert len(shot.convert("RGB").getcolors(1 << 24) or []) > 300
+            bot.page.wait_for_function(
+                "document.getElementById('player').dataset.state === 'finished'"
+            )
+            bot.page.reload()  # the playthrough is recorded: Continue is open at once
+            expect(bot.page.locator("#continue-button")).to_be_enabled()
+            bot.page.locator("#continue-button").click()
+            bot.page.wait_for_url("**/questionnaire_1")
+        bot.run_to("done")
+        expect(bot.page.locator("#completion-code")).to_have_text(CODE)
+        for step in CLIP_STEPS:
+            if step in bot.playbacks:
+                d = bot.playbacks[step]
+                assert d["frames_drawn"] + d["frames_dropped"] == FLOW_CLIP_FRAMES, (step, d)
+                assert d["frames_drawn"] >= FLOW_CLIP_FRAMES // 3, (step, d)
+                assert 990 <= d["duration_ms"] <= 2500, (step, d)
+
+    rows = participant_rows(study)
+    assert sorted(r["group"] for r in rows) == [1, 2], "two arrivals fill both order groups"
+    for row, bot in zip(rows, bots, strict=True):
+        assert row["status"] == "completed"
+        first, second = ("original", "optimized")
+        if row["order"] == "optimized_first":
+            first, second = second, first
+        by_step = {
+            (s, item): (raw, rating, stim) for s, item, raw, rating, stim in row["responses"]
+        }
+        assert len(row["responses"]) == len(by_step) == 10
+        for item, value in RATINGS_1.items():
+            assert by_step[("questionnaire_1", item)][:2] == (value, value)
+            assert by_step[("questionnaire_1", item)][2] == bot.clips_seen["clip_1"]
+        for item, value in RATINGS_2.items():
+            assert by_step[("questionnaire_2", item)][:2] == (value, value)
+            assert by_step[("questionnaire_2", item)][2] == bot.clips_seen["clip_2"]
+        for item, value in COMPARISON.items():
+            coded = value if first == "original" else 4 - value
+            assert by_step[("comparison", item)][:2] == (value, coded), (row["order"], item)
+        complete = [p for p in row["playbacks"] if p[4]]
+        assert [p[0] for p in complete] == list(CLIP_STEPS)
+        assert all(p[2] + p[3] == FLOW_CLIP_FRAMES for p in complete)
+
+    tables = export_csv(study, tmp_path / "export")
+    responses, participants = tables["responses"], tables["participants"]
+    assert len(responses) == 20
+    assert {p["participant_id"] for p in participants} == {r["id"] for r in rows}
+    assert {p["status"] for p in participants} == {"completed"}
+    order_of = {p["participant_id"]: (p["group"], p["order"]) for p in participants}
+    for r in responses:
+        assert (r["group"], r["order"]) == order_of[r["participant_id"]]
+        assert r["study_id"] == STUDY
+        if r["item_kind"] == "comparison":
+            assert r["position"] == r["stimulus_id"] == r["cost_function"] == ""
+            raw, rating = int(r["rating_raw"]), int(r["rating"])
+            assert rating == (raw if r["order"] == "original_first" else 4 - raw)
+        else:
+            first_cf = "original" if r["order"] == "original_first" else "optimized"
+            other = "optimized" if first_cf == "original" else "original"
+            assert r["cost_function"] == (first_cf if r["position"] == "1" else other)
+            assert r["rating"] == r["rating_raw"]
+        assert int(r["rt_ms"]) >= 0
+        assert r["answered_at"].endswith(("Z", "+00:00"))
+
+
+def test_reload_mid_clip_gives_no_credit_and_the_clip_plays_again(
+    browser: Browser, study: Settings, live_server: StartServer
+) -> None:
+    server = live_server(study)
+    bot = new_participant(browser, server)
+    bot.start()
+    bot.run_to("clip_1")
+    page = bot.page
+    page.locator("#play-button").click()
+    page.wait_for_function("document.getElementById('player').dataset.state === 'playing'")
+    page.wait_for_timeout(200)
+    assert page.evaluate("document.getElementById('player').dataset.state") == "playing"
+    page.reload()
+    assert bot.step == "clip_1"
+    expect(page.locator("#play-button")).to_be_enabled()
+    expect(page.locator("#continue-button")).to_be_disabled()
+    (row,) = participant_rows(study)
+    assert [p[0] for p in row["playbacks"]] == ["example_walk", "example_bad"]
+    bot.watch()
+    assert bot.step == "questionnaire_1"
+    (row,) = participant_rows(study)
+    assert [p[0] for p in row["playbacks"]].count("clip_1") == 1
+
+
+@short_clips
+def test_double_submit_stores_one_answer_set(
+    browser: Browser, study: Settings, live_server: StartServer
+) -> None:
+    server = live_server(study)
+    bot = new_participant(browser, server)
+    bot.start()
+    bot.run_to("questionnaire_1")
+    page = bot.page
+    for item, value in RATINGS_1.items():
+        page.locator(f"input[name={item}][value='{value}']").check()
+    with page.expect_navigation():
+        page.locator("button[type=submit]").dblclick()
+    assert bot.step == "clip_2"
+    # the same request twice at once (a retry racing the original): one stored set
+    key_page = page.context.new_page()
+    key_page.goto(f"{server.url}/s/{STUDY}/clip_2")
+    results = key_page.evaluate(
+        """async (answers) => {
+        const body = {step: "questionnaire_1", answers: answers};
+        const key = "retry-race-0123456789";
+        return Promise.all([TSStudy.postJson("/api/responses", body, key),
+                            TSStudy.postJson("/api/responses", body, key)])
+            .then(rs => rs.map(r => r.status));
+    }""",
+        [{"item_id": k, "rating_raw": 4 - v, "rt_ms": 100} for k, v in RATINGS_1.items()],
+    )
+    assert all(status in (201, 200, 409) for status in results), results
+    # a browser resubmitting the old form (no JavaScript): redirected, nothing stored
+    resubmit = page.request.post(
+        f"{server.url}/s/{STUDY}/questionnaire_1",
+        form={k: str(v) for k, v in RATINGS_2.items()},
+        max_redirects=0,
+    )
+    assert resubmit.status == 303
+    assert resubmit.headers["location"].endswith("/clip_2")
+    (row,) = participant_rows(study)
+    stored = [(s, i, raw) for s, i, raw, _, _ in row["responses"]]
+    assert stored == [("questionnaire_1", k, v) for k, v in RATINGS_1.items()]
+
+
+@short_clips
+def test_two_tabs_answering_the_same_page_keep_the_first_answers(
+    browser: Browser, study: Settings, live_server: StartServer
+) -> None:
+    server = live_server(study)
+    bot = new_participant(browser, server)
+    bot.start()
+    bot.run_to("questionnaire_1")
+    second = bot.page.context.new_page()
+    second.goto(f"{server.url}/s/{STUDY}/start")  # same browser, same session: resumes
+    other = BrowserParticipant(second, server.url)
+    assert other.step == "questionnaire_1"
+    for item, value in RATINGS_1.items():
+        bot.page.locator(f"input[name={item}][value='{value}']").check()
+    for item, value in RATINGS_2.items():
+        second.locator(f"input[name={item}][value='{value}']").check()
+    bot.answer({})
+    assert bot.step == "clip_2"
+    with second.expect_navigation(url=f"**/s/{STUDY}/clip_2"):
+        second.locator("button[type=submit]").click()  # 409: study.js reloads the current step
+    (row,) = participant_rows(study)
+    stored = [(s, i, raw) for s, i, raw, _, _ in row["responses"]]
+    assert stored == [("questionnaire_1", k, v) for k, v in RATINGS_1.items()]
+    # a stale clip page in one tab cannot record a playback for a step already passed
+    stale = bot.page.context.new_page()
+    stale.goto(f"{server.url}/s/{STUDY}/clip_2")
+    bot.watch()
+    assert bot.step == "questionnaire_2"
+    stale.locator("#play-button").click()
+    stale.wait_for_function("document.getElementById('player').dataset.state === 'finished'")
+    expect(stale.locator("#player-status")).not_to_have_text("Saving…", timeout=15_000)
+    (row,) = participant_rows(study)
+    assert [p[0] for p in row["playbacks"]].count("clip_2") == 1
+    stale.reload()
+    assert stale.url.endswith("/questionnaire_2")
+
+
+@short_clips
+def test_going_back_lands_on_the_current_step(
+    browser: Browser, study: Settings, live_server: StartServer
+) -> None:
+    server = live_server(study)
+    bot = new_participant(browser, server)
+    bot.start()
+    bot.run_to("clip_2")
+    bot.page.go_back()
+    bot.page.wait_for_load_state()
+    if bot.step == "questionnaire_1":  # shown from the back-forward cache: resubmit it
+        bot.answer(RATINGS_2)
+    assert bot.step == "clip_2"
+    (row,) = participant_rows(study)
+    stored = [(s, i, raw) for s, i, raw, _, _ in row["responses"]]
+    assert stored == [("questionnaire_1", k, v) for k, v in RATINGS_1.items()]
+    bot.page.goto(f"{server.url}/s/{STUDY}/consent")
+    assert bot.step == "clip_2"
+
+
+@short_clips
+def test_exclusion_at_screening_ends_the_study(
+    browser: Browser, study: Settings, live_server: StartServer, tmp_path: Path
+) -> None:
+    server = live_server(study)
+    bot = new_participant(browser, server)
+    bot.start("excluded-1")
+    bot.consent()
+    bot.screening({"adult": "yes", "colour_vision": "yes", "animation_experience": "yes"})
+    assert bot.step == "excluded"
+    expect(bot.page.locator("h1")).to_contain_text("Thank you for your interest")
+    bot.page.goto(f"{server.url}/s/{STUDY}/instructions")
+    assert bot.step == "excluded"
+    (row,) = participant_rows(study)
+    assert row["status"] == "excluded"
+    assert row["responses"] == []
+    tables = export_csv(study, tmp_path / "export")
+    assert [p["status"] for p in tables["participants"]] == ["excluded"]
+    assert tables["responses"] == []
+
+
+@short_clips
+def test_server_killed_mid_study_loses_nothing_acknowledged(
+    browser: Browser, study: Settings, live_server: StartServer
+) -> None:
+    server = live_server(study)
+    bot = new_participant(browser, server)
+    bot.start()
+    bot.run_to("questionnaire_1")
+    page = bot.page
+    for item, value in RATINGS_1.items():
+        page.locator(f"input[name={item}][value='{value}']").check()
+    server.kill()  # SIGKILL: no shutdown handlers run
+    page.locator("button[type=submit]").click()
+    page.wait_for_timeout(800)  # study.js retries with backoff while the server is down
+    assert bot.step == "questionnaire_1"
+    server.start()  # same database, same port
+    page.wait_for_url(f"**/s/{STUDY}/clip_2", timeout=30_000)
+    # the clip's playback record survives a kill too: sent while the server is down
+    page.locator("#play-button").click()
+    server.kill()
+    page.wait_for_function("document.getElementById('player').dataset.state === 'finished'")
+    page.wait_for_timeout(500)
+    server.start()
+    expect(page.locator("#continue-button")).to_be_enabled(timeout=30_000)
+    server.kill()
+    server.start()
+    (row,) = participant_rows(study)
+    stored = [(s, i, raw) for s, i, raw, _, _ in row["responses"]]
+    assert stored == [("questionnaire_1", k, v) for k, v in RATINGS_1.items()]
+    assert [p[0] for p in row["playbacks"] if p[4]] == [
+        "example_walk",
+        "example_bad",
+        "clip_1",
+        "clip_2",
+    ]
+    with page.expect_navigation(url=f"**/s/{STUDY}/questionnaire_2"):
+        page.locator("#continue-button").click()
+    bot.run_to("done")
+    expect(page.locator("#completion-code")).to_have_text(CODE)
