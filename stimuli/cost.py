@@ -18,25 +18,28 @@ skipped (weight 0). Joints of A and B are matched by role, so the two motions ma
 different skeletons.
 
 Units. Positions in metres (``Motion`` is metric; the BVH unit is fixed when loading),
-angles in radians, linear velocities in m/s, angular velocities in rad/s. ``D`` is a sum of
-m^2, rad^2, (m/s)^2 and (rad/s)^2 terms, printed as "cost units".
+angles in radians, velocities **per frame** (below). ``D`` is a sum of m^2 and rad^2 terms
+(per frame for the velocity part), printed as "cost units".
 
 The velocity term (the paper does not give its exact form). ``v_i0`` is the root's (pelvis's)
-linear velocity and ``omega_ik`` each joint's angular velocity, both by forward finite
-differences at the motion's frame rate: ``v_i0 = (p_{i+1,0} - p_{i0}) * fps`` and
-``omega_ik = rotvec(q_ik^-1 q_{i+1,k}) * fps`` (:func:`stimuli.quaternion.angular_velocity`,
-the full rotation angle per second, in the joint's own frame); the last frame repeats the
-previous value, a one-frame motion has zero velocity. The same weights ``w_k`` apply. Body-frame
-angular velocities do not change when the whole motion is turned or moved, so this term is
-invariant under the floor alignment below in both modes. The root's angular velocity is that of
-its *world* rotation, so a figure turning left does not match one turning right.
+linear velocity and ``omega_ik`` each joint's angular velocity, both forward finite
+differences between consecutive frames at the motion's frame rate: ``v_i0 = p_{i+1,0} - p_{i0}``
+(metres per frame) and ``omega_ik = rotvec(q_ik^-1 q_{i+1,k})`` (radians per frame, the full
+rotation angle, in the joint's own frame; :func:`stimuli.quaternion.angular_velocity` with
+``fps=1``); the last frame repeats the previous value, a one-frame motion has zero velocity.
+The same weights ``w_k`` apply. Body-frame angular velocities do not change when the whole
+motion is turned or moved, so this term is invariant under the floor alignment below in both
+modes. The root's angular velocity is that of its *world* rotation, so a figure turning left
+does not match one turning right.
 
-Velocity scale. In these units the velocity term dominates at ``nu = 1``: on the Bandai dance
-(original weights) the pose part of ``D`` stays below 9 while fast arm swings (15-25 rad/s)
-push the velocity part into the thousands. The paper's range (0.0993 ... 20.07 for two 10 s
-dance clips) and its finding that ``nu`` from 0 to 100 hardly matters fit velocities *per
-frame* (rad/frame, m/frame) instead; ``nu = 1 / fps**2`` (1/900 at 30 fps) gives exactly that
-scale with this implementation (min 0.25, max 8.9 on two 10 s Bandai dance clips).
+Why per frame. In SI units (m/s, rad/s) the velocity term swamps the pose term at ``nu = 1``:
+on the Bandai dance (original weights) the pose part of ``D`` stays below 9 while fast arm
+swings (15-25 rad/s) push a per-second velocity part into the thousands. The paper's range
+(0.0993 ... 20.07 for two 10 s dance clips at 30 fps) and its finding that ``nu`` from 0 to 100
+hardly matters fit velocities per frame, and so does Lee et al.'s use of frame differences;
+with them the two 10 s Bandai dance clips give 0.25 ... 8.9. Per-second velocities are the
+same cost with ``nu * fps**2`` in place of ``nu``; as all the project's motions are resampled to
+30 fps (the paper's rate), ``nu`` means the same thing for every clip.
 
 Root terms. By default (``floor_aligned=True``) the root is compared in the floor-aligned
 frame, because the stimuli translate B on the floor and turn it about the vertical so that root
@@ -227,13 +230,13 @@ class FrameFeatures:
         ``(N, 3)`` root position, metres; floor-aligned: only the vertical component, the
         horizontal ones are 0.
     root_velocity
-        ``(N, 3)`` root linear velocity, m/s; floor-aligned: in the heading frame.
+        ``(N, 3)`` root linear velocity, metres per frame; floor-aligned: in the heading frame.
     rotations
         ``(N, K, 4)`` unit quaternions (wxyz) compared by the geodesic norm: the local joint
         rotation, except for the root joint, whose world rotation (yaw-free if floor-aligned)
         is used.
     angular_velocity
-        ``(N, K, 3)`` body-frame angular velocities, rad/s.
+        ``(N, K, 3)`` body-frame angular velocities, radians per frame.
     """
 
     name: str
@@ -294,7 +297,7 @@ def _role_keys(motion: Motion) -> list[tuple[str, int, Role]]:
 
 
 def _linear_velocity(p: FloatArray, fps: float) -> FloatArray:
-    """Forward differences along axis 0 times ``fps``; the last frame repeats the previous one."""
+    """Forward differences along axis 0 times ``fps`` (1: per frame); the last repeats."""
     if p.shape[0] < 2:
         return np.zeros_like(p)
     d = (p[1:] - p[:-1]) * fps
@@ -307,8 +310,9 @@ def _features(
 ) -> FrameFeatures:
     pos, rot = motion.root_world()
     fps = motion.fps
-    vel = _linear_velocity(pos, fps)
-    root_omega = quat.angular_velocity(rot, fps)  # body frame of the world rotation
+    # velocities per frame (see the module docstring): differences between frames
+    vel = _linear_velocity(pos, 1.0)
+    root_omega = quat.angular_velocity(rot, 1.0)  # body frame of the world rotation
     if floor_aligned:
         up = motion.up_index
         unyaw = quat.yaw_rotation(-motion.heading(), up)
@@ -327,7 +331,7 @@ def _features(
     ]
     idx = [k for _, k, _ in chosen]
     rotations = motion.rotations[:, idx].copy()
-    omega = quat.angular_velocity(motion.rotations[:, idx], fps)
+    omega = quat.angular_velocity(motion.rotations[:, idx], 1.0)
     for n, k in enumerate(idx):
         if k == root:
             rotations[:, n] = rot_cmp
@@ -862,7 +866,7 @@ def cost_matrix(
     Returns
     -------
     ndarray
-        ``(N, M)`` costs in mixed cost units (m^2 + rad^2 + (m/s)^2 + (rad/s)^2), ``>= 0``.
+        ``(N, M)`` costs, ``>= 0``, in mixed units: m^2 + rad^2 + (m/frame)^2 + (rad/frame)^2.
 
     Notes
     -----

@@ -43,11 +43,11 @@ class DesignMatrix:
     groups
         ``(G,)`` the role groups that are columns (those with a joint in the motions).
     a
-        ``(n, G)`` per labelled transition the group terms (radians^2 + nu (rad/s)^2).
+        ``(n, G)`` per labelled transition the group terms (radians^2 + nu (radians per frame)^2).
     b
         ``(n,)`` 1.0 for bad, 0.0 for good.
     root
-        ``(n,)`` the unweighted root term (metres^2 + nu (m/s)^2), not a column.
+        ``(n,)`` the unweighted root term (metres^2 + nu (metres per frame)^2), not a column.
     labels
         The labelled transitions, one per row.
     nu

@@ -321,7 +321,7 @@ def manifest(
         "version": MANIFEST_VERSION,
         "created_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "code_version": code_version(),
-        "cost_units": "m^2 + rad^2 + nu (m/s)^2 + nu (rad/s)^2",
+        "cost_units": "m^2 + rad^2 + nu (m/frame)^2 + nu (rad/frame)^2",
         "blend": None
         if blend is None
         else {"kind": blend.kind, "window_s": blend.window_s, "ease": blend.ease},

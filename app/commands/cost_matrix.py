@@ -22,7 +22,7 @@ from stimuli.errors import StimuliError
 from stimuli.motion import Motion
 from stimuli.weights import WeightSet, resolve_weights
 
-COST_UNITS = "cost units: m^2 + rad^2 + nu*(m/s)^2 + nu*(rad/s)^2"
+COST_UNITS = "cost units: m^2 + rad^2 + nu*(m/frame)^2 + nu*(rad/frame)^2"
 
 
 def _unit(text: str) -> str | float:

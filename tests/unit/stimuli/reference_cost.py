@@ -29,13 +29,13 @@ class PerFrame:
     """Per-frame root quantities and joint rotations of one motion, in plain scipy terms."""
 
     def __init__(self, m: Motion, weights: WeightSet, floor_aligned: bool) -> None:
-        fps = m.fps
+        per_frame = 1.0  # velocities are differences between frames (stimuli.cost docstring)
         pos, rot = m.root_world()
         r_root = Rotation.from_quat(rot, scalar_first=True)
         n = m.n_frames
         vel = np.zeros_like(pos)
         if n > 1:
-            vel[:-1] = (pos[1:] - pos[:-1]) * fps
+            vel[:-1] = (pos[1:] - pos[:-1]) * per_frame
             vel[-1] = vel[-2]
         up = np.zeros(3)
         up[m.up_index] = 1.0
@@ -72,7 +72,7 @@ class PerFrame:
             rots.append(r_cmp)
             om = np.zeros((n, 3))
             if n > 1:
-                om[:-1] = (r_vel[:-1].inv() * r_vel[1:]).as_rotvec() * fps
+                om[:-1] = (r_vel[:-1].inv() * r_vel[1:]).as_rotvec() * per_frame
                 om[-1] = om[-2]
             omegas.append(om)
         # per frame one stacked Rotation over the joints, for a per-pair loop

@@ -320,14 +320,15 @@ def test_frame_features_units_and_frames() -> None:
     assert f.rotations.shape == (n, 10, 4)
     assert f.angular_velocity.shape == (n, 10, 3)
     assert_allclose(f.root_position, np.tile([0.0, 0.9, 0.0], (n, 1)), atol=1e-12)
-    assert_allclose(f.root_velocity, np.tile([0.0, 0.0, 1.5], (n, 1)), atol=1e-9)
+    # velocities are per frame: 1.5 m/s at 30 fps is 0.05 m/frame
+    assert_allclose(f.root_velocity, np.tile([0.0, 0.0, 1.5 / fps], (n, 1)), atol=1e-9)
     pelvis = f.joint_names.index("Hips")
     assert_allclose(np.abs(f.rotations[:, pelvis, 0]), 1.0, atol=1e-12)  # yaw removed
     k = f.joint_names.index("LowerLeg_L")
-    assert_allclose(f.angular_velocity[:, k], np.tile([spin, 0.0, 0.0], (n, 1)), atol=1e-9)
+    assert_allclose(f.angular_velocity[:, k], np.tile([spin / fps, 0.0, 0.0], (n, 1)), atol=1e-9)
     raw = frame_features(m, ORIGINAL, floor_aligned=False)
     assert_allclose(raw.root_position, t[:, 0], atol=0)
-    assert_allclose(raw.root_velocity, np.tile(1.5 * fwd, (n, 1)), atol=1e-9)
+    assert_allclose(raw.root_velocity, np.tile(1.5 / fps * fwd, (n, 1)), atol=1e-9)
     assert_allclose(raw.rotations[:, pelvis], r[:, 0], atol=0)
 
 

@@ -62,6 +62,8 @@ def test_high_cost_cells_are_in_the_top_quartile(motions: dict[str, Motion]) -> 
     mask = admissible_mask(
         a.n_frames, a.n_frames, a.fps, context_s=0.3, min_gap_s=0.5, same_clip=True
     )
+    w = 2  # the reference rater's window: no candidate within 2 frames of either end
+    mask[:w, :] = mask[-w:, :] = mask[:, :w] = mask[:, -w:] = False
     q75 = np.quantile(d[mask], 0.75)
     high = [c for c in cands if c.reason.startswith("high-cost")]
     mins = [c for c in cands if c.reason.startswith("local-min")]
