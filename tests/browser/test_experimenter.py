@@ -96,7 +96,7 @@ def test_experimenter_journey(
     page.click("#upload-form button[type=submit]")
     expect(page.locator("#library")).to_contain_text("dance_b")
     page.goto(server.url + "/dashboard/labelling")
-    page.click("text=Propose candidates")
+    page.click("button:has-text('Propose candidates')")
     expect(page.locator("#job-status")).to_have_text("done", timeout=60_000)
     page.goto(server.url + "/dashboard/labelling/next")
     for k in range(10):
