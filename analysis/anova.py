@@ -270,11 +270,16 @@ def _check_columns(data: pd.DataFrame, cols: Sequence[str]) -> None:
         raise AnalysisError(f"each column may be used once in the design, got {list(cols)}")
 
 
+def _ratio(num: float, den: float) -> float:
+    return num / den if den > 0 else float("nan")
+
+
 def _row(
     source: str, ss: float, df1: float, df2: float, mse: float, sse: float
 ) -> dict[str, float | str]:
     ms = ss / df1
-    f_value = ms / mse if mse > 0 else np.inf
+    # no error variance: F is infinite if the effect has variance, undefined (NaN) if not
+    f_value = ms / mse if mse > 0 else (np.inf if ms > 0 else np.nan)
     return {
         "source": source,
         "ss": ss,
@@ -392,7 +397,7 @@ def _mixed_anova(
     rows: list[dict[str, float | str]] = []
     for term, ss, df in bres.terms:
         row = _row(":".join(term), k * ss, df, df_b, sse_b / df_b, sse_b)
-        row.update(ng2=k * ss / (k * ss + total_error), eps=np.nan, p_gg=row["p"])
+        row.update(ng2=_ratio(k * ss, k * ss + total_error), eps=np.nan, p_gg=row["p"])
         rows.append(row)
     for term, ss, df in wres.terms:
         name = ":".join((*term, within))
@@ -400,7 +405,7 @@ def _mixed_anova(
         row = _row(name, ss, df1, df_w, sse_w / df_w, sse_w)
         f_value = float(row["F"])
         row.update(
-            ng2=ss / (ss + total_error),
+            ng2=_ratio(ss, ss + total_error),
             eps=eps,
             p_gg=float(stats.f.sf(f_value, df1 * eps, df_w * eps)),
         )
