@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from scipy import optimize
 
 from stimuli.cost import role_terms
 from stimuli.errors import LabelsError
@@ -291,6 +292,7 @@ class NuFit:
     nus: FloatArray
     residuals: FloatArray
     best: FitResult
+    """The fit at the best ``nu`` (a grid value or, refined, between two)."""
 
     @property
     def best_nu(self) -> float:
@@ -305,26 +307,28 @@ def fit_nu(
     nus: npt.ArrayLike | None = None,
     floor_aligned: bool = True,
     name: str = "fitted",
+    refine: bool = True,
 ) -> NuFit:
     """Fit ``nu`` too: a 1-D grid search with the NNLS solved at each ``nu``.
 
     ``nu`` multiplies the velocity parts of every column, so the system changes with it; the
-    residual of the NNLS at each grid value is the criterion. Default grid: 0 and 25
-    log-spaced values from 0.001 to 100.
+    residual of the NNLS at each grid value is the criterion. Default grid: 0 and 26
+    log-spaced values from 0.001 to 100 (1 among them); with ``refine`` a bounded
+    golden-section search between the best grid value's neighbours refines it.
     """
     grid = np.asarray(
-        nus if nus is not None else np.concatenate([[0.0], np.logspace(-3, 2, 25)]),
+        nus if nus is not None else np.concatenate([[0.0], np.logspace(-3, 2, 26)]),
         dtype=np.float64,
     )
     if grid.ndim != 1 or grid.size == 0 or np.any(grid < 0):
         raise LabelsError(f"nus must be a non-empty list of values >= 0, got {grid}")
+    grid = np.unique(grid)
     # the terms are linear in nu: position part + nu * velocity part; two builds suffice
     d0 = design_matrix(labels, motions, nu=0.0, floor_aligned=floor_aligned)
     d1 = design_matrix(labels, motions, nu=1.0, floor_aligned=floor_aligned)
     vel_a, vel_root = d1.a - d0.a, d1.root - d0.root
-    residuals = np.empty(grid.size)
-    fits: list[FitResult] = []
-    for k, nu in enumerate(grid):
+
+    def fit_at(nu: float) -> FitResult:
         d = DesignMatrix(
             groups=d0.groups,
             a=d0.a + nu * vel_a,
@@ -333,8 +337,22 @@ def fit_nu(
             labels=d0.labels,
             nu=float(nu),
         )
-        fit = fit_weights(labels, motions, floor_aligned=floor_aligned, name=name, design=d)
-        residuals[k] = fit.residual
-        fits.append(fit)
-    best = fits[int(np.argmin(residuals))]
+        return fit_weights(labels, motions, floor_aligned=floor_aligned, name=name, design=d)
+
+    fits = [fit_at(float(nu)) for nu in grid]
+    residuals = np.array([f.residual for f in fits])
+    k = int(np.argmin(residuals))
+    best = fits[k]
+    if refine and grid.size >= 2:
+        # golden-section search between the best grid value's neighbours
+        lo, hi = float(grid[max(k - 1, 0)]), float(grid[min(k + 1, grid.size - 1)])
+        found = optimize.minimize_scalar(
+            lambda nu: fit_at(float(nu)).residual,
+            bounds=(lo, hi),
+            method="bounded",
+            options={"xatol": 1e-4 * max(hi, 1e-3)},
+        )
+        candidate = fit_at(float(found.x))
+        if candidate.residual < best.residual:
+            best = candidate
     return NuFit(nus=grid, residuals=residuals, best=best)

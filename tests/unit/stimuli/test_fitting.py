@@ -95,10 +95,16 @@ def test_fit_is_symmetric_left_right(motions) -> None:
 def test_fit_nu_finds_the_smallest_residual(motions) -> None:
     labels = _labels(motions)
     nus = [0.0, 0.1, 1.0, 10.0]
-    result = fit_nu(labels, motions, nus=nus)
+    result = fit_nu(labels, motions, nus=nus, refine=False)
     direct = [fit_weights(labels, motions, nu=nu).residual for nu in nus]
     assert_allclose(result.residuals, direct, rtol=1e-9, atol=1e-12)
     assert result.best_nu == nus[int(np.argmin(direct))]
+    refined = fit_nu(labels, motions, nus=nus)
+    k = int(np.argmin(direct))
+    assert nus[max(k - 1, 0)] <= refined.best_nu <= nus[min(k + 1, len(nus) - 1)]
+    assert refined.best.residual <= min(direct) + 1e-12
+    at_best = fit_weights(labels, motions, nu=refined.best_nu).residual
+    assert refined.best.residual == pytest.approx(at_best, rel=1e-9)
 
 
 def test_roc_auc_by_hand() -> None:
