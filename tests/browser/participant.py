@@ -88,7 +88,7 @@ class BrowserParticipant:
             ".addEventListener('clip-ended', e => window.__ended.push(e.detail)); }"
         )
         play.click()
-        self.page.wait_for_function("window.__ended.length > 0", timeout=timeout_ms)
+        self.page.wait_for_function("() => window.__ended.length > 0", timeout=timeout_ms)
         detail: dict[str, Any] = self.page.evaluate("window.__ended[0]")
         self.playbacks[step] = detail
         expect(self.page.locator("#continue-button")).to_be_enabled(timeout=timeout_ms)

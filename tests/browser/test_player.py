@@ -14,7 +14,7 @@ import pytest
 from PIL import Image
 from player_clips import walking_clip
 from player_site import ORIGIN, PlayerSite
-from playwright.sync_api import Page
+from playwright.sync_api import Page, expect
 
 pytestmark = pytest.mark.browser
 
@@ -40,7 +40,9 @@ def walk_site(site: PlayerSite) -> PlayerSite:
 
 
 def wait_ended(page: Page, count: int = 1, timeout_ms: float = 30_000) -> list[dict[str, Any]]:
-    page.wait_for_function(f"window.__ended.length >= {count}", timeout=timeout_ms, polling=50)
+    page.wait_for_function(
+        f"() => window.__ended.length >= {count}", timeout=timeout_ms, polling=50
+    )
     ended: list[dict[str, Any]] = page.evaluate("window.__ended")
     return ended
 
@@ -177,7 +179,7 @@ def test_pause_stops_the_clip_clock(walk_site: PlayerSite, fake_vsync: Callable[
     page = walk_site.open()
     walk_site.load("walk")
     page.evaluate("window.__vsync.stopAtTick = 60; player.play()")
-    page.wait_for_function("window.__vsync.paused", polling=10)
+    page.wait_for_function("() => window.__vsync.paused", polling=10)
     page.evaluate("player.pause(); window.__vsync.advance(2000); window.__vsync.resume()")
     assert page.evaluate("player.stats().frames_drawn") == 30
     assert page.evaluate("player.state") == "paused"
@@ -198,7 +200,7 @@ def test_hidden_tab_pauses_and_counts_an_interruption(
     page = walk_site.open()
     walk_site.load("walk")
     page.evaluate("window.__vsync.stopAtTick = 30; player.play()")
-    page.wait_for_function("window.__vsync.paused", polling=10)
+    page.wait_for_function("() => window.__vsync.paused", polling=10)
     set_visibility = """state => {
         Object.defineProperty(document, "visibilityState", {configurable: true, get: () => state});
         document.dispatchEvent(new Event("visibilitychange"));
@@ -260,7 +262,7 @@ def test_nothing_is_painted_before_the_clip_is_loaded_and_preload_caches(
         window.preloaded = TSPlayer.preload(['/clips/walk', '/clips/short']);
     }"""
     )
-    page.wait_for_function("document.getElementById('player').dataset.state === 'loading'")
+    expect(page.locator("#player")).to_have_attribute("data-state", "loading")
     assert "Loading" in page.locator("#status").inner_text()
     painted = page.evaluate(
         """() => {
@@ -369,7 +371,7 @@ def test_device_pixel_ratio_and_resizing(walk_site: PlayerSite, artifacts: Path)
     assert size == [1280, 800, 640, 400]
     page.set_viewport_size({"width": 420, "height": 700})
     page.wait_for_function(
-        "document.getElementById('player').width < 1000", polling=50, timeout=5000
+        "() => document.getElementById('player').width < 1000", polling=50, timeout=5000
     )
     w, h, cw, ch = page.evaluate(
         "() => { const c = document.getElementById('player');"
@@ -383,7 +385,7 @@ def test_device_pixel_ratio_and_resizing(walk_site: PlayerSite, artifacts: Path)
     assert_figure_in_frame(image, "dpr 2, narrow")
     page.set_viewport_size({"width": 1000, "height": 700})
     page.wait_for_function(
-        "document.getElementById('player').clientWidth === 640", polling=50, timeout=5000
+        "() => document.getElementById('player').clientWidth === 640", polling=50, timeout=5000
     )
     assert page.evaluate("document.getElementById('player').width") == 1280
 

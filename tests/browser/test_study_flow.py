@@ -55,9 +55,8 @@ def test_whole_study_in_both_order_groups_and_the_export(
             bot.page.screenshot(path=str(artifacts / "flow-clip-page.png"), full_page=True)
             shot = Image.open(io.BytesIO(bot.page.locator("#player").screenshot()))
             assert len(shot.convert("RGB").getcolors(1 << 24) or []) > 300
-            bot.page.wait_for_function(
-                "document.getElementById('player').dataset.state === 'finished'"
-            )
+            expect(bot.page.locator("#player")).to_have_attribute("data-state", "finished")
+            expect(bot.page.locator("#continue-button")).to_be_enabled()  # the record is stored
             bot.page.reload()  # the playthrough is recorded: Continue is open at once
             expect(bot.page.locator("#continue-button")).to_be_enabled()
             bot.page.locator("#continue-button").click()
@@ -100,6 +99,14 @@ def test_whole_study_in_both_order_groups_and_the_export(
     assert len(responses) == 20
     assert {p["participant_id"] for p in participants} == {r["id"] for r in rows}
     assert {p["status"] for p in participants} == {"completed"}
+    for p in participants:  # the player's counts reach the export unchanged
+        bot = bots[[r["id"] for r in rows].index(p["participant_id"])]
+        for step in CLIP_STEPS:
+            drawn, dropped = int(p[f"{step}_frames_drawn"]), int(p[f"{step}_frames_dropped"])
+            assert drawn + dropped == FLOW_CLIP_FRAMES, (step, p)
+            if step in bot.playbacks:
+                reported = bot.playbacks[step]
+                assert (drawn, dropped) == (reported["frames_drawn"], reported["frames_dropped"])
     order_of = {p["participant_id"]: (p["group"], p["order"]) for p in participants}
     for r in responses:
         assert (r["group"], r["order"]) == order_of[r["participant_id"]]
@@ -126,7 +133,7 @@ def test_reload_mid_clip_gives_no_credit_and_the_clip_plays_again(
     bot.run_to("clip_1")
     page = bot.page
     page.locator("#play-button").click()
-    page.wait_for_function("document.getElementById('player').dataset.state === 'playing'")
+    expect(page.locator("#player")).to_have_attribute("data-state", "playing")
     page.wait_for_timeout(200)
     assert page.evaluate("document.getElementById('player').dataset.state") == "playing"
     page.reload()
@@ -211,7 +218,7 @@ def test_two_tabs_answering_the_same_page_keep_the_first_answers(
     bot.watch()
     assert bot.step == "questionnaire_2"
     stale.locator("#play-button").click()
-    stale.wait_for_function("document.getElementById('player').dataset.state === 'finished'")
+    expect(stale.locator("#player")).to_have_attribute("data-state", "finished")
     expect(stale.locator("#player-status")).not_to_have_text("Saving…", timeout=15_000)
     (row,) = participant_rows(study)
     assert [p[0] for p in row["playbacks"]].count("clip_2") == 1
@@ -280,7 +287,7 @@ def test_server_killed_mid_study_loses_nothing_acknowledged(
     # the clip's playback record survives a kill too: sent while the server is down
     page.locator("#play-button").click()
     server.kill()
-    page.wait_for_function("document.getElementById('player').dataset.state === 'finished'")
+    expect(page.locator("#player")).to_have_attribute("data-state", "finished")
     page.wait_for_timeout(500)
     server.start()
     expect(page.locator("#continue-button")).to_be_enabled(timeout=30_000)
