@@ -390,6 +390,42 @@ def test_device_pixel_ratio_and_resizing(walk_site: PlayerSite, artifacts: Path)
     assert page.evaluate("document.getElementById('player').width") == 1280
 
 
+def test_a_pixel_ratio_change_alone_resizes_the_backing_store(walk_site: PlayerSite) -> None:
+    page = walk_site.open(width=640, height=400)
+    walk_site.load("walk")
+    backing = (
+        "() => [document.getElementById('player').width, document.getElementById('player').height]"
+    )
+    assert page.evaluate(backing) == [640, 400]
+    cdp = page.context.new_cdp_session(page)
+    cdp.send(
+        "Emulation.setDeviceMetricsOverride",
+        {"width": 1000, "height": 800, "deviceScaleFactor": 3, "mobile": False},
+    )
+    page.wait_for_function(
+        "() => document.getElementById('player').width === 1920", polling=50, timeout=5000
+    )
+    assert page.evaluate(backing) == [1920, 1200]
+    assert page.evaluate("document.getElementById('player').clientWidth") == 640
+    assert_figure_in_frame(canvas_png(page), "dpr 3")
+
+
+def test_the_canvas_label_tells_the_state_but_not_the_clip(walk_site: PlayerSite) -> None:
+    page = walk_site.open()
+    page.evaluate(
+        "() => document.getElementById('player').setAttribute('aria-label', 'A moving figure')"
+    )
+    walk_site.load("short")
+    canvas = page.locator("#player")
+    assert canvas.get_attribute("aria-label") == "A moving figure (Ready to play)"
+    page.evaluate("player.play()")
+    wait_ended(page)
+    assert canvas.get_attribute("aria-label") == "A moving figure (Finished)"
+    walk_site.load("walk")  # a new player on the same canvas keeps the page's label
+    assert canvas.get_attribute("aria-label") == "A moving figure (Ready to play)"
+    assert canvas.get_attribute("role") == "img"
+
+
 def test_the_player_page_loads_from_its_origin(walk_site: PlayerSite) -> None:
     page = walk_site.open()
     assert page.url.startswith(ORIGIN)

@@ -423,6 +423,9 @@
     this._pinIntrinsicWidth();
     if (this.allowReplay && !canvas.hasAttribute("tabindex")) canvas.tabIndex = 0;
     if (!canvas.hasAttribute("role")) canvas.setAttribute("role", "img");
+    if (!canvas.dataset.tsLabel) canvas.dataset.tsLabel = canvas.getAttribute("aria-label") || "Animation of a moving figure";
+    this._label = canvas.dataset.tsLabel; // the page's label, kept across players on this canvas
+    this._watchPixelRatio();
     this._setState("loading");
     var self = this;
     this.ready = new Promise(function (resolve, reject) { self._ready = { resolve: resolve, reject: reject }; });
@@ -486,9 +489,8 @@
       this._status.textContent = message;
       this._status.dataset.state = state;
     }
-    if (this.clip) {
-      this.canvas.setAttribute("aria-label", "Animation " + this.clip.clip_id + ": " + (text || STATUS_TEXT[state]));
-    }
+    // the page's own label plus the state (never the clip id: it may name the condition)
+    this.canvas.setAttribute("aria-label", this._label + " (" + (text || STATUS_TEXT[state]).replace(/\.$/, "") + ")");
   };
 
   Player.prototype._setClip = function (clip) {
@@ -545,6 +547,22 @@
       this._renderBackground();
     }
     return true;
+  };
+
+  /** A change of devicePixelRatio alone (another monitor, zoom) fires no ResizeObserver. */
+  Player.prototype._watchPixelRatio = function () {
+    if (!global.matchMedia || this._destroyed) return;
+    var self = this;
+    var query = global.matchMedia("(resolution: " + (global.devicePixelRatio || 1) + "dppx)");
+    var onChange = function () {
+      if (query.removeEventListener) query.removeEventListener("change", onChange);
+      self._onResize();
+      self._watchPixelRatio();
+    };
+    if (query.addEventListener) query.addEventListener("change", onChange);
+    this._unwatchPixelRatio = function () {
+      if (query.removeEventListener) query.removeEventListener("change", onChange);
+    };
   };
 
   Player.prototype._onResize = function () {
@@ -934,6 +952,7 @@
     document.removeEventListener("visibilitychange", this._onVisibility);
     global.removeEventListener("resize", this._onResize);
     if (this._observer) this._observer.disconnect();
+    if (this._unwatchPixelRatio) this._unwatchPixelRatio();
     if (this._ownStatus && this._ownStatus.parentNode) this._ownStatus.parentNode.removeChild(this._ownStatus);
     if (players.get(this.canvas) === this) players.delete(this.canvas);
   };
