@@ -180,9 +180,12 @@ def study(request: pytest.FixtureRequest, tmp_path: Path) -> Settings:
     :func:`walking_stimulus_set` (for the live server of ``tests/conftest.py``).
 
     Clips have ``FLOW_CLIP_FRAMES`` frames (1 s); a test chooses another length with
-    ``@pytest.mark.parametrize("study", [n_frames], indirect=True)``.
+    ``@pytest.mark.parametrize("study", [n_frames], indirect=True)``, or passes
+    ``{"frames": n_frames, "replays_allowed": True}`` to allow replays as well.
     """
-    n_frames = int(getattr(request, "param", FLOW_CLIP_FRAMES))
+    param = getattr(request, "param", FLOW_CLIP_FRAMES)
+    options = param if isinstance(param, dict) else {"frames": param}
+    n_frames = int(options.get("frames", FLOW_CLIP_FRAMES))
     settings = Settings(
         database_url=f"sqlite:///{tmp_path}/study.db",
         data_dir=tmp_path / "var",
@@ -196,7 +199,9 @@ def study(request: pytest.FixtureRequest, tmp_path: Path) -> Settings:
             seed_study(
                 session,
                 settings,
-                load_study(settings.study_file),
+                load_study(settings.study_file).model_copy(
+                    update={"replays_allowed": bool(options.get("replays_allowed", False))}
+                ),
                 source_path=settings.study_file,
                 builder=lambda config, ids: walking_stimulus_set(config, ids, n_frames),
             )

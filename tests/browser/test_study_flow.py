@@ -306,3 +306,40 @@ def test_server_killed_mid_study_loses_nothing_acknowledged(
         page.locator("#continue-button").click()
     bot.run_to("done")
     expect(page.locator("#completion-code")).to_have_text(CODE)
+
+
+@pytest.mark.parametrize(
+    "study", [{"frames": 10, "replays_allowed": True}], indirect=True, ids=["replays-allowed"]
+)
+def test_replays_when_the_study_allows_them(
+    browser: Browser, study: Settings, live_server: StartServer, tmp_path: Path
+) -> None:
+    server = live_server(study)
+    bot = new_participant(browser, server)
+    bot.start()
+    bot.run_to("clip_1")
+    page = bot.page
+    canvas = page.locator("#player")
+    assert canvas.get_attribute("data-replays") == "true"
+    page.locator("#play-button").click()
+    expect(page.locator("#continue-button")).to_be_enabled()
+    expect(page.locator("#play-button")).to_have_text("Watch again")
+    page.evaluate(
+        "() => { window.__ended = []; document.getElementById('player')"
+        ".addEventListener('clip-ended', e => window.__ended.push(e.detail)); }"
+    )
+    canvas.focus()  # Space on the canvas (not on a button) replays the clip
+    page.keyboard.press("Space")
+    page.wait_for_function("() => window.__ended.length === 1")
+    assert page.evaluate("window.__ended[0].play_count") == 2
+    page.locator("#play-button").click()  # and so does the button
+    page.wait_for_function("() => window.__ended.length === 2")
+    expect(page.locator("#player-status")).to_contain_text("Done", timeout=15_000)
+    with page.expect_navigation(url=f"**/s/{STUDY}/questionnaire_1"):
+        page.locator("#continue-button").click()
+    (row,) = participant_rows(study)
+    clip_1 = [p for p in row["playbacks"] if p[0] == "clip_1"]
+    assert len(clip_1) == 3
+    assert all(p[2] + p[3] == 10 and p[4] for p in clip_1)
+    (exported,) = export_csv(study, tmp_path / "export")["participants"]
+    assert exported["clip_1_plays"] == "3"
