@@ -3,13 +3,15 @@
  *
  * Draws a "transition-study/player-clip" version 1 JSON (docs/interfaces.md) on a Canvas 2D:
  * shaded capsule limbs and a shaded head, depth-sorted, over a perspective checkerboard floor
- * with a soft shadow, from a fixed 3/4 camera that frames the whole clip (the clip's bounds).
+ * with a soft shadow, from a fixed 3/4 camera that frames the whole clip (every point of every
+ * frame, whatever the canvas size).
  *
  * Timing follows the clock, not the screen: at time t after the first painted frame the clip
  * frame is floor(t * fps); a 60 Hz and a 144 Hz screen show the same motion in the same time.
  * After one play-through the canvas receives a `clip-ended` CustomEvent (see docs/player.md).
  *
- * Public API: window.TSPlayer = {load, fromUrl, preload, fetchClip, validate, get, VERSION}.
+ * Public API: window.TSPlayer = {load, fromUrl, preload, fetchClip, validate, get, isCached,
+ * FORMAT, VERSION}; the contract with the study pages is docs/player.md.
  */
 (function (global) {
   "use strict";
@@ -299,9 +301,12 @@
     var p = clip.points.length, n = clip.n_frames;
     var stride = Math.max(1, Math.floor(n / 240));
     var x0 = Infinity, x1 = -Infinity, y0 = Infinity, y1 = -Infinity;
-    for (var f = 0; f < n; f += stride) {
+    var frames = [];
+    for (var g = 0; g < n; g += stride) frames.push(g);
+    if (frames[frames.length - 1] !== n - 1) frames.push(n - 1); // always the final pose too
+    for (var k = 0; k < frames.length; k++) {
       for (var i = 0; i < p; i++) {
-        var o = (f * p + i) * 3;
+        var o = (frames[k] * p + i) * 3;
         var v = toCameraSpace(cam, [data[o], data[o + 1], data[o + 2]]);
         if (v[2] <= NEAR) continue;
         var x = v[0] / v[2], y = v[1] / v[2], r = pad / v[2];
