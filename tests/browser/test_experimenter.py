@@ -8,6 +8,7 @@ from __future__ import annotations
 import csv
 import io
 import re
+import time
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
@@ -52,6 +53,21 @@ def _completed(page: Page) -> int:
     return sum(int(c) for c in cells)
 
 
+# The dashboard's CSP (script-src 'self') forbids eval, so these waits use locators, not
+# page.wait_for_function with a string (which Playwright evaluates and CSP may refuse).
+def _wait_for_completed(page: Page, n: int, *, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    cells = page.locator('#group-table [data-k="completed"]')
+    while sum(int(t or 0) for t in cells.all_inner_texts()) != n:
+        if time.monotonic() > deadline:
+            raise AssertionError(f"the enrolment table never showed {n} completed")
+        page.wait_for_timeout(200)
+
+
+def _wait_for_player(page: Page) -> None:
+    expect(page.locator("#player")).to_have_attribute("data-loaded", re.compile(r".*"))
+
+
 @six_frame_clips
 def test_experimenter_journey(
     browser: Browser,
@@ -73,11 +89,7 @@ def test_experimenter_journey(
             bot = make_bot(http)
             bot.start(participant=f"live-{k}")
             bot.advance_to("done")
-            page.wait_for_function(
-                f"""() => [...document.querySelectorAll('#group-table [data-k="completed"]')]
-                    .reduce((s, c) => s + Number(c.textContent), 0) === {k + 1}""",
-                timeout=15_000,
-            )
+            _wait_for_completed(page, k + 1, timeout_s=15.0)
     balance = page.locator('#group-table [data-k="balance"]').all_inner_texts()
     assert sorted(int(b) for b in balance) == [1, 2]
     expect(page.locator("#imbalance")).to_have_text("1")
@@ -86,7 +98,7 @@ def test_experimenter_journey(
     # preview a clip in the player
     page.goto(server.url + "/dashboard/studies/demo/stimuli")
     page.locator(".preview-button").first.click()
-    page.wait_for_function("document.getElementById('player').dataset.loaded !== undefined")
+    _wait_for_player(page)
 
     # motion library, candidates, ten labels by keyboard
     for name, kind in (("walk_b", "walk"), ("dance_b", "dance")):
@@ -102,7 +114,7 @@ def test_experimenter_journey(
     for k in range(10):
         expect(page).to_have_url(re.compile(r"/candidates/\d+$"))
         url = page.url
-        page.wait_for_function("document.getElementById('player').dataset.loaded !== undefined")
+        _wait_for_player(page)
         page.keyboard.press("b" if k % 3 == 0 else "g")
         page.wait_for_url(lambda u, url=url: u != url)
     engine = make_engine(study)
