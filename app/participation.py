@@ -283,15 +283,32 @@ def step_of_stimulus(participant: Participant, stimulus: Stimulus) -> Step:
     raise NotFoundError(f"clip {stimulus.id!r} is not part of this session", slug="unknown-clip")
 
 
+# Clips become readable at the first clip step, so the player can preload every clip of the
+# session before the first one starts (they hold no information on where the cut is).
+PRELOAD_FROM: Step = Step.example_walk
+SESSION_CLIP_STEPS: tuple[Step, ...] = (
+    Step.example_walk,
+    Step.example_bad,
+    Step.clip_1,
+    Step.clip_2,
+)
+
+
 def visible_stimulus(session: Session, participant: Participant, clip_id: str) -> Stimulus:
-    """The clip ``clip_id`` if this participant has reached the step that shows it."""
+    """The clip ``clip_id`` if it belongs to this session and the first clip step is reached."""
     stimulus = session.get(Stimulus, clip_id)
     missing = NotFoundError(f"there is no clip {clip_id!r} for this session", slug="unknown-clip")
     if stimulus is None or stimulus.study_id != participant.study_id:
         raise missing
-    if not has_reached(current_step(participant), step_of_stimulus(participant, stimulus)):
+    step_of_stimulus(participant, stimulus)  # part of this participant's flow, or 404
+    if not has_reached(current_step(participant), PRELOAD_FROM):
         raise missing
     return stimulus
+
+
+def session_clip_ids(session: Session, participant: Participant) -> list[str]:
+    """The ids of the clips this participant will see, in the order they are shown."""
+    return [stimulus_for_step(session, participant, step).id for step in SESSION_CLIP_STEPS]
 
 
 def complete_playbacks(session: Session, participant: Participant, step: Step) -> int:

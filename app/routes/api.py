@@ -44,7 +44,11 @@ def _same_participant(participant: Participant, claimed: str | None) -> None:
 def read_clip(
     clip_id: str, participant: CurrentParticipant, session: SessionDep, settings: SettingsDep
 ) -> Response:
-    """The player clip JSON of a clip this participant has reached (never any other)."""
+    """The player clip JSON of a clip of this participant's session (from the first clip step).
+
+    Clip ids are random and a clip never changes, so the browser may cache it: the first clip
+    page preloads every clip of the session and later pages read them from the HTTP cache.
+    """
     stimulus = visible_stimulus(session, participant, clip_id)
     path = settings.stimuli_dir / participant.study_id / stimulus.file_name
     session.commit()
@@ -55,7 +59,9 @@ def read_clip(
             f"the data of clip {clip_id!r} is missing on the server", slug="clip-file-missing"
         ) from exc
     return Response(
-        data, media_type="application/json", headers={"Cache-Control": "private, no-store"}
+        data,
+        media_type="application/json",
+        headers={"Cache-Control": "private, max-age=86400, immutable"},
     )
 
 

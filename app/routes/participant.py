@@ -23,6 +23,7 @@ from app.participation import (
     enrol,
     recruitment_from_query,
     require_study,
+    session_clip_ids,
     stimulus_for_step,
     submit_clip,
     submit_consent,
@@ -162,7 +163,13 @@ def _context(
             n = 1 if step is Step.clip_1 else 2
             heading, paragraphs = f"Animation {n} of 2", config.sequence_intro
         watched = complete_playbacks(session, participant, step) > 0
-        context.update(heading=heading, paragraphs=paragraphs, clip_id=stimulus.id, watched=watched)
+        context.update(
+            heading=heading,
+            paragraphs=paragraphs,
+            clip_id=stimulus.id,
+            watched=watched,
+            preload_urls=[f"/api/clips/{c}" for c in session_clip_ids(session, participant)],
+        )
     elif step in QUESTION_STEPS:
         context.update(
             items=items_for(config, step),

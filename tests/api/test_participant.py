@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from typing import Any
 
@@ -154,34 +155,34 @@ def test_token_of_a_deleted_participant_is_404(client: Any) -> None:
     assert resp.json()["type"] == "/problems/unknown-participant"
 
 
-def test_clips_are_served_only_at_or_after_their_step(bot: Callable[[], Any]) -> None:
+def test_clips_are_served_from_the_first_clip_step_for_preloading(bot: Callable[[], Any]) -> None:
     b = bot()
     b.start()
     b.advance_to("example_walk")
-    walk = b.clip_id("example_walk")
-    resp = b.get(f"/api/clips/{walk}")
-    assert resp.status_code == 200
-    clip = resp.json()
-    assert clip["clip_id"] == walk
-    assert clip["format"] == "transition-study/player-clip"
-    assert not {"i", "j", "cut_frame", "cost", "cost_function"} & set(clip)
-    assert resp.headers["cache-control"] == "private, no-store"
-    b.advance_to("clip_1")
-    first = b.clip_id("clip_1")
-    assert b.get(f"/api/clips/{first}").status_code == 200
-    assert b.get(f"/api/clips/{walk}").status_code == 200  # passed: still allowed
-    b.advance_to("clip_2")
-    second = b.clip_id("clip_2")
-    # a fresh participant at example_walk cannot fetch either sequence clip
+    page = b.get("/s/demo/example_walk").text
+    match = re.search(r'data-preload-urls="([^"]*)"', page)
+    assert match, page
+    urls = match.group(1).split()
+    assert len(urls) == 4  # example walk, example bad, the two sequences, in order
+    assert urls[0] == f"/api/clips/{b.clip_id('example_walk')}"
+    # at the first clip step every clip of the session can be preloaded (and cached)
+    for url in urls:
+        resp = b.get(url)
+        assert resp.status_code == 200
+        clip = resp.json()
+        assert url.endswith(clip["clip_id"])
+        assert clip["format"] == "transition-study/player-clip"
+        assert not {"i", "j", "cut_frame", "cost", "cost_function"} & set(clip)
+        assert resp.headers["cache-control"] == "private, max-age=86400, immutable"
+    # another participant before the first clip step gets none of them; unknown ids are 404 too
     other = bot()
     other.start()
-    other.advance_to("example_walk")
-    for clip_id in (first, second, "c_doesnotexist"):
-        resp = other.get(f"/api/clips/{clip_id}")
+    other.advance_to("instructions")
+    for url in (*urls, "/api/clips/c_doesnotexist"):
+        resp = other.get(url)
         assert resp.status_code == 404
         assert resp.json()["type"] == "/problems/unknown-clip"
-    assert "original" not in first
-    assert "optimized" not in first
+    assert not any("original" in u or "optimized" in u for u in urls)
 
 
 def test_clip_step_needs_one_complete_playthrough(

@@ -343,3 +343,33 @@ def test_replays_when_the_study_allows_them(
     assert all(p[2] + p[3] == 10 and p[4] for p in clip_1)
     (exported,) = export_csv(study, tmp_path / "export")["participants"]
     assert exported["clip_1_plays"] == "3"
+
+
+@short_clips
+def test_clips_are_preloaded_before_the_first_one_starts(
+    browser: Browser, study: Settings, live_server: StartServer
+) -> None:
+    server = live_server(study)
+    bot = new_participant(browser, server)
+    requested: list[str] = []
+    bot.page.on("request", lambda r: requested.append(r.url) if "/api/clips/" in r.url else None)
+    bot.start("preloader")
+    bot.run_to("example_walk")
+    expect(bot.page.locator("#play-button")).to_be_enabled()
+    urls = (bot.page.locator("#player").get_attribute("data-preload-urls") or "").split()
+    assert len(urls) == 4
+    # every clip of the session was fetched before the first one could be played
+    assert {u.split("/api/clips/", 1)[1] for u in requested} == {
+        u.split("/api/clips/", 1)[1] for u in urls
+    }
+    bot.run_to("clip_1")
+    expect(bot.page.locator("#play-button")).to_be_enabled()
+    clip_url = bot.page.locator("#player").get_attribute("data-clip-url")
+    # Resource Timing: a response read from the browser's HTTP cache transfers 0 bytes
+    transfer = bot.page.evaluate(
+        "url => performance.getEntriesByType('resource')"
+        ".filter(e => e.name.endsWith(url)).map(e => e.transferSize)",
+        clip_url,
+    )
+    assert transfer, f"the clip page never fetched {clip_url}"
+    assert all(size == 0 for size in transfer), f"clip 1 came over the network: {transfer}"

@@ -135,7 +135,13 @@
         return;
       }
     }
+    // Preload every clip of the session before this one starts: the responses are cacheable,
+    // so later clip pages read them from the browser's HTTP cache.
+    const preload = (canvas.dataset.preloadUrls || "").split(" ").filter(Boolean);
+    setStatus(status, preload.length > 1 ? "Loading the animations…" : "Loading the animation…", false);
+    const others = preload.filter((u) => u !== canvas.dataset.clipUrl).map((u) => fetchClip(u));
     const clip = await fetchClip(canvas.dataset.clipUrl);
+    await Promise.all(others);
     if (clip === null || !window.TSPlayer) {
       setStatus(status, "The animation could not be loaded. Please reload the page.", true);
       return;
