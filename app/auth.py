@@ -180,6 +180,9 @@ def logout(session: Session, settings: Settings, token: str) -> None:
     session.commit()
 
 
+SESSION_TOUCH_EVERY = timedelta(seconds=30)
+
+
 def session_for_token(
     session: Session, settings: Settings, token: str, *, now: datetime | None = None
 ) -> tuple[ExperimenterSession, Experimenter] | None:
@@ -195,8 +198,11 @@ def session_for_token(
     user = session.get(Experimenter, record.experimenter_id)
     if user is None:
         return None
-    record.last_seen_at = now
-    session.commit()
+    if now - record.last_seen_at >= SESSION_TOUCH_EVERY:
+        # slide the idle timeout; not on every request (the dashboard polls every 2 s), so
+        # reading pages does not queue behind other writers of the SQLite database
+        record.last_seen_at = now
+    session.commit()  # ends the transaction; it writes only when the timeout slid
     return record, user
 
 

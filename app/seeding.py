@@ -85,6 +85,8 @@ def seed_study(
     )
     session.add(study)
     session.flush()
+    for weights_name, png in built.images.items():
+        (directory / f"cost-{weights_name}.png").write_bytes(png)
     for name in CLIP_NAMES:
         clip = built.clips[name]
         check_clip(clip, name=name)

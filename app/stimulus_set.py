@@ -14,7 +14,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from app.study_file import MotionSpec, StudyConfig
-from stimuli import OPTIMIZED, ORIGINAL, Motion, player_clip, synthetic_motion
+from stimuli import OPTIMIZED, ORIGINAL, Motion, cost_matrix, player_clip, synthetic_motion
+from stimuli.images import cost_matrix_image
+from stimuli.search import Transition
 from stimuli.stimulus_pairs import StimulusClip, instruction_examples, manifest, stimulus_pair
 
 CLIP_NAMES: tuple[str, ...] = ("example_walk", "example_bad", "original", "optimized")
@@ -30,6 +32,8 @@ class StimulusSet:
     clips: dict[str, dict[str, Any]]
     details: dict[str, dict[str, Any]]
     manifest: dict[str, Any] = field(default_factory=dict)
+    images: dict[str, bytes] = field(default_factory=dict)
+    """PNG per weight set: the pair's cost matrix with both chosen transitions marked."""
 
 
 def _motion(spec: MotionSpec) -> Motion:
@@ -73,11 +77,24 @@ def build_stimulus_set(config: StudyConfig, clip_ids: Mapping[str, str]) -> Stim
         "example_walk": _details(walk, kind="continuous"),
         "example_bad": _details(bad, kind="highest_cost"),
     }
+    images: dict[str, bytes] = {}
+    image_info: dict[str, Any] = {}
+    marks = [Transition(c.i, c.j, c.costs[c.weights]) for c in (original, optimized)]
+    for w in sets:
+        png, lo, hi = cost_matrix_image(cost_matrix(a, b, weights=w), marks=marks)
+        images[w.name] = png
+        image_info[w.name] = {
+            "file": f"cost-{w.name}.png",
+            "min": lo,
+            "max": hi,
+            "marks": ["original (first colour)", "optimized (second colour)"],
+        }
     data = manifest([original, optimized, walk, bad], sets)
+    data["cost_matrix_images"] = image_info
     data.update(
         pair_id=pair.id,
         motion=pair.motion.model_dump(),
         second_motion=pair.second_motion.model_dump() if pair.second_motion else None,
         transitions_differ=(original.i, original.j) != (optimized.i, optimized.j),
     )
-    return StimulusSet(clips=clips, details=details, manifest=data)
+    return StimulusSet(clips=clips, details=details, manifest=data, images=images)

@@ -390,8 +390,32 @@ def show_stimuli(
         user,
         study=study,
         clips=clips,
+        images=(study.manifest or {}).get("cost_matrix_images", {}),
         manifest_json=json.dumps(study.manifest, indent=2),
     )
+
+
+@api.get("/studies/{study_id}/cost-matrix/{weights}.png")
+def read_cost_matrix_image(
+    study_id: str, weights: str, session: SessionDep, settings: SettingsDep
+) -> Response:
+    """The stimulus pair's cost-matrix image under one weight set, chosen cells marked."""
+    study, _ = get_study(session, study_id)
+    images = (study.manifest or {}).get("cost_matrix_images", {})
+    if weights not in images:
+        raise NotFoundError(
+            f"study {study_id!r} has no cost-matrix image for weights {weights!r}",
+            slug="unknown-image",
+        )
+    path = settings.stimuli_dir / study_id / str(images[weights]["file"])
+    try:
+        blob = path.read_bytes()
+    except FileNotFoundError as exc:
+        raise NotFoundError(
+            f"the cost-matrix image {path.name!r} is missing on the server",
+            slug="image-file-missing",
+        ) from exc
+    return Response(blob, media_type="image/png", headers={"Cache-Control": "private, no-store"})
 
 
 @api.get("/studies/{study_id}/clips/{clip_id}")

@@ -40,6 +40,7 @@ PARAMS = {
     "job_id": "j_000000000000",
     "file_name": "manifest.json",
     "clip_id": "c_nothing",
+    "weights": "original",
 }
 
 
