@@ -55,13 +55,16 @@ Numerics. :func:`cost_matrix` runs a fused, parallel numba kernel (prange over t
 column blocks of ``block`` columns, position and velocity terms in one pass). All "linear"
 features (root height or position, ``sqrt(nu)`` times the root velocity, ``sqrt(nu w_k)`` times
 each angular velocity) are centred and compared as one squared Euclidean distance, computed
-directly (no ``|a|^2 + |b|^2 - 2ab`` cancellation). The float32 kernel replaces ``arccos(x)^2``
-by ``(1 - x) P(x)`` with a degree-7 near-minimax polynomial ``P`` (absolute error < 4e-8 on
-[0, 1] in exact arithmetic, about 4e-7 in float32), which needs neither ``sqrt`` nor ``acos``;
-it agrees with a per-pair scipy reference to better than 1e-6 of the matrix's maximum. The
-float64 kernel uses the chord form ``2 asin(min(|q_i - q_j|, |q_i + q_j|) / 2)``, accurate in
-relative terms even for tiny angles, with ``(2 asin(sqrt(m) / 2))^2 = m G(m)`` for the squared
-chord ``m`` and a degree-16 polynomial ``G`` (relative error < 2e-14); it agrees with the
+directly (no ``|a|^2 + |b|^2 - 2ab`` cancellation). Both kernels compute the squared geodesic
+angle from the squared chord ``m = min(|q_i - q_j|^2, |q_i + q_j|^2)``, which is accurate in
+relative terms even for tiny angles, as ``(2 asin(sqrt(m) / 2))^2 = m G(m)`` with a polynomial
+``G`` (no ``sqrt``, ``asin`` or ``acos``, so the loops vectorise). The float32 kernel uses
+``G`` of degree 8 (relative error < 2e-8, about 1e-7 evaluated in float32) on quaternions
+first expressed relative to each joint's mean rotation (:func:`_same_hemisphere`: same
+geodesic distances, small components, nearby rotations in one hemisphere), and agrees with a
+per-pair scipy reference to better than 1e-6 of the matrix's maximum on every clip of
+``../shared/mocap``, still ones included. The float64 kernel uses ``G`` of degree 16 (relative
+error < 2e-14) and agrees with the
 reference to 1e-9 relative (in practice about 1e-13). Without numba a blocked
 numpy implementation gives the same results, slower.
 
@@ -109,55 +112,6 @@ NUMPY_BLOCK = 512
 PARALLEL_CHUNK = 8
 """prange iterations (tiles of 4 rows, or rows for float64) handed to a thread at a time."""
 
-# arccos(x)^2 = (1 - x) P(x) on [0, 1]; P of degree 7 fitted by Lawson's iteratively reweighted
-# least squares (near-minimax in the absolute error of (1 - x) P(x)), highest degree first.
-# Exact-arithmetic error < 4e-8 (test_cost checks it against np.arccos in float64, and that
-# fit_arccos2() reproduces these numbers).
-ARCCOS2_COEFFS: tuple[float, ...] = (
-    -0.006680692485951385,
-    0.03197337393101428,
-    -0.07515911541764533,
-    0.12719239685940747,
-    -0.19620180388421793,
-    0.3256578548471681,
-    -0.6741861285168935,
-    2.467401068591671,
-)
-
-
-def fit_arccos2(degree: int = 7) -> tuple[float, ...]:
-    """Coefficients (highest degree first) of P with arccos(x)^2 ~ (1 - x) P(x) on [0, 1].
-
-    How :data:`ARCCOS2_COEFFS` was made: Chebyshev basis, Lawson's iteratively reweighted
-    least squares on 20000 points, which converges to the minimax fit of the absolute error.
-    """
-    x = np.linspace(0.0, 1.0, 20001)[:-1]
-    g = np.arccos(x) ** 2 / (1.0 - x)
-    w = 1.0 - x
-    v = np.polynomial.chebyshev.chebvander(2.0 * x - 1.0, degree)
-    wt = np.ones_like(x)
-    c: FloatArray = np.zeros(degree + 1)
-    for _ in range(40):  # Lawson's algorithm: reweight towards the largest errors
-        sw = w * np.sqrt(wt)
-        c = np.asarray(np.linalg.lstsq(v * sw[:, None], g * sw, rcond=None)[0], dtype=np.float64)
-        err = np.abs(v @ c - g) * w
-        wt = wt * err
-        wt /= wt.sum()
-    p = np.polynomial.Polynomial(np.polynomial.chebyshev.cheb2poly(c))
-    px = p(np.polynomial.Polynomial([-1.0, 2.0]))  # t = 2x - 1
-    return tuple(float(a) for a in px.coef[::-1])
-
-
-def arccos2_poly(x: npt.ArrayLike) -> FloatArray:
-    """The float32 kernel's approximation of ``arccos(x)^2`` for ``x`` in [0, 1] (float64)."""
-    xx = np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)
-    acc = np.full_like(xx, ARCCOS2_COEFFS[0])
-    for c in ARCCOS2_COEFFS[1:]:
-        acc = acc * xx + c
-    out: FloatArray = (1.0 - xx) * acc
-    return out
-
-
 # theta^2 = (2 asin(sqrt(m) / 2))^2 = m G(m) for the squared chord m = min(|q_i - q_j|^2,
 # |q_i + q_j|^2) in [0, 2]; G of degree 16 (Chebyshev least squares, highest degree first):
 # relative error < 2e-14 on [0, 2], so the float64 kernel keeps full relative accuracy for tiny
@@ -181,6 +135,23 @@ CHORD2_COEFFS: tuple[float, ...] = (
     0.083333333332524,
     1.0000000000000078,
 )
+
+
+CHORD2_F32_COEFFS: tuple[float, ...] = (
+    5.617674283330828e-06,
+    -2.524469968929047e-05,
+    7.979473395540798e-05,
+    -3.127165030342304e-05,
+    0.00038816001402027146,
+    0.0017549457380182604,
+    0.011118012580772468,
+    0.0833326825850956,
+    1.000000014900988,
+)
+"""The float32 kernel's G, degree 8 (``fit_chord2(8)``): relative error < 2e-8 on [0, 2] in
+exact arithmetic, about 1e-7 evaluated in float32. Relative accuracy matters: a motion that
+barely moves has tiny costs, and a fit for absolute error (as of ``arccos(x)^2``) would be
+off by more than 1e-6 of such a matrix's maximum."""
 
 
 def fit_chord2(degree: int = 16) -> tuple[float, ...]:
@@ -473,6 +444,25 @@ def _root_linear(f: FrameFeatures, nu: float) -> FloatArray:
     return np.concatenate(cols, axis=1)
 
 
+def _same_hemisphere(rot_a: FloatArray, rot_b: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Express each joint's rotations relative to that joint's mean, in one hemisphere.
+
+    The float32 kernel works from the squared chord ``|q_a - q_b|^2``. Left-multiplying both
+    quaternions by the same ``r^-1`` leaves every geodesic distance unchanged, and with ``r``
+    the joint's mean rotation the results sit near the identity: their vector parts are small,
+    so float32 stores them with small absolute error, and ``w >= 0`` puts nearby rotations in
+    the same hemisphere (``w >= 0`` on the raw quaternions would not: joints that rest near a
+    half turn, like the Bandai thighs, have ``w`` near 0). The mean is the principal
+    eigenvector of ``sum q q^T`` over both motions (Markley et al. 2007).
+    """
+    both = np.concatenate([rot_a, rot_b], axis=0)  # (N + M, K, 4)
+    scatter = np.einsum("nki,nkj->kij", both, both)
+    inv_ref = quat.conjugate(np.linalg.eigh(scatter)[1][..., -1])  # (K, 4)
+    rel_a = quat.multiply(inv_ref[None], rot_a)
+    rel_b = quat.multiply(inv_ref[None], rot_b)
+    return quat.canonical(rel_a), quat.canonical(rel_b)
+
+
 def _prepare(fa: FrameFeatures, fb: FrameFeatures, nu: float, dtype: np.dtype[Any]) -> _Prepared:
     root_a, root_b = _root_linear(fa, nu), _root_linear(fb, nu)
     scale = np.sqrt(nu * fa.weights)[None, :, None]
@@ -484,14 +474,19 @@ def _prepare(fa: FrameFeatures, fb: FrameFeatures, nu: float, dtype: np.dtype[An
             centre = 0.5 * (both.min(axis=0) + both.max(axis=0))
             x -= centre
             y -= centre
-    coeffs = ARCCOS2_COEFFS if dtype == np.float32 else CHORD2_COEFFS
-    consts = np.array([*coeffs, 1.0])
+    if dtype == np.float32:  # G's coefficients, then the largest squared chord and 4
+        consts = np.array([*CHORD2_F32_COEFFS, 2.0, 4.0])
+    else:
+        consts = np.array([*CHORD2_COEFFS, 1.0])
+    rot_a, rot_b = fa.rotations, fb.rotations
+    if dtype == np.float32 and fa.n_frames and fb.n_frames:
+        rot_a, rot_b = _same_hemisphere(rot_a, rot_b)
     return _Prepared(
         root_a=np.ascontiguousarray(root_a, dtype=dtype),
-        quat_a=np.ascontiguousarray(fa.rotations, dtype=dtype),
+        quat_a=np.ascontiguousarray(rot_a, dtype=dtype),
         omega_a=np.ascontiguousarray(om_a, dtype=dtype),
         root_bt=np.ascontiguousarray(root_b.T, dtype=dtype),
-        quat_bt=np.ascontiguousarray(np.transpose(fb.rotations, (1, 2, 0)), dtype=dtype),
+        quat_bt=np.ascontiguousarray(np.transpose(rot_b, (1, 2, 0)), dtype=dtype),
         omega_bt=np.ascontiguousarray(np.transpose(om_b, (1, 2, 0)), dtype=dtype),
         w=np.ascontiguousarray(fa.weights, dtype=dtype),
         consts=consts.astype(dtype),
@@ -505,17 +500,19 @@ _acos2_poly: Any = None  # rebound to the jitted polynomials before the kernels 
 _chord2_poly: Any = None
 
 
-def _acos2_poly_py(x: Any, c: Any) -> Any:
-    # (1 - x) P(x) with P's 8 coefficients c[0..7] (highest first) and c[8] = 1
+def _acos2_poly_py(m: Any, c: Any) -> Any:
+    # the squared geodesic angle m G(m) from the squared chord m, G of degree 8 (c[0..8],
+    # highest first): float32, relative accuracy about 1e-7 (CHORD2_F32_COEFFS)
     p = c[0]
-    p = p * x + c[1]
-    p = p * x + c[2]
-    p = p * x + c[3]
-    p = p * x + c[4]
-    p = p * x + c[5]
-    p = p * x + c[6]
-    p = p * x + c[7]
-    return (c[8] - x) * p
+    p = p * m + c[1]
+    p = p * m + c[2]
+    p = p * m + c[3]
+    p = p * m + c[4]
+    p = p * m + c[5]
+    p = p * m + c[6]
+    p = p * m + c[7]
+    p = p * m + c[8]
+    return m * p
 
 
 def _chord2_poly_py(m: Any, c: Any) -> Any:
@@ -559,7 +556,8 @@ def _poly_kernel_py(
     n_root = root_a.shape[1]
     n_q = quat_a.shape[1]
     m = out.shape[1]
-    one = c[8]
+    two = c[9]
+    four = c[10]
     for t in prange((n + 3) // 4):
         i0 = 4 * t
         i1 = min(i0 + 1, n - 1)
@@ -632,10 +630,21 @@ def _poly_kernel_py(
                 for jj in range(nb):
                     b0, b1, b2, b3 = qb0[jj], qb1[jj], qb2[jj], qb3[jj]
                     e0, e1, e2 = ob0[jj], ob1[jj], ob2[jj]
-                    x0 = min(abs(p00 * b0 + p01 * b1 + p02 * b2 + p03 * b3), one)
-                    x1 = min(abs(p10 * b0 + p11 * b1 + p12 * b2 + p13 * b3), one)
-                    x2 = min(abs(p20 * b0 + p21 * b1 + p22 * b2 + p23 * b3), one)
-                    x3 = min(abs(p30 * b0 + p31 * b1 + p32 * b2 + p33 * b3), one)
+                    # squared chord m = min(|q_a - q_b|^2, |q_a + q_b|^2) = min(c, 4 - c) for
+                    # unit quaternions: accurate in float32 for small angles, where
+                    # 1 - (float32 dot) would lose them (see _same_hemisphere)
+                    f0, f1, f2, f3 = p00 - b0, p01 - b1, p02 - b2, p03 - b3
+                    g0, g1, g2, g3 = p10 - b0, p11 - b1, p12 - b2, p13 - b3
+                    k0, k1, k2, k3 = p20 - b0, p21 - b1, p22 - b2, p23 - b3
+                    l0, l1, l2, l3 = p30 - b0, p31 - b1, p32 - b2, p33 - b3
+                    c0 = f0 * f0 + f1 * f1 + f2 * f2 + f3 * f3
+                    c1 = g0 * g0 + g1 * g1 + g2 * g2 + g3 * g3
+                    c2 = k0 * k0 + k1 * k1 + k2 * k2 + k3 * k3
+                    c3 = l0 * l0 + l1 * l1 + l2 * l2 + l3 * l3
+                    x0 = min(min(c0, four - c0), two)
+                    x1 = min(min(c1, four - c1), two)
+                    x2 = min(min(c2, four - c2), two)
+                    x3 = min(min(c3, four - c3), two)
                     u0, u1, u2 = o00 - e0, o01 - e1, o02 - e2
                     v0, v1, v2 = o10 - e0, o11 - e1, o12 - e2
                     s0, s1, s2 = o20 - e0, o21 - e1, o22 - e2

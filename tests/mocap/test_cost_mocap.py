@@ -152,3 +152,44 @@ def test_dance_matrix_structure(dance: Motion) -> None:
     near = np.mean([d[i, i + 1] for i in range(n - 1)])
     far = float(np.median(d))
     assert near < 0.2 * far
+
+
+# every file of ../shared/mocap, by name (the list the README of ../shared/mocap gives)
+EVERY_FILE = [
+    "cmu_60_01_salsa_scaled.bvh",
+    *(
+        f"dataset-1_{kind}_001.bvh"
+        for kind in (
+            "bow_normal",
+            "bye_normal",
+            "byebye_normal",
+            "call_normal",
+            "dance-short_normal",
+            "dash_happy",
+            "guide_normal",
+            "respond_normal",
+            "run_happy",
+            "run_proud",
+            "run_sad",
+            "run_tired",
+            "walk_feminine",
+            "walk_happy",
+            "walk_masculinity",
+            "walk_normal",
+            "walk_old",
+            "walk_proud",
+            "walk_sad",
+            "walk_tired",
+        )
+    ),
+]
+
+
+@pytest.mark.parametrize("name", EVERY_FILE)
+def test_every_file_matches_the_reference(mocap_dir: Path, name: str) -> None:
+    """Each clip (at 30 fps, at most 240 frames) against itself, on a sampled grid of cells."""
+    m = stimuli.load_bvh(mocap_dir / name)
+    if m.fps != 30.0:
+        m = stimuli.resample(m, fps=30.0)
+    m = m[0 : min(m.n_frames, 240)]
+    _check(m, m, ORIGINAL, True, step=max(1, m.n_frames // 12))

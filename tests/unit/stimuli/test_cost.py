@@ -17,13 +17,11 @@ from scipy.spatial.transform import Rotation
 import stimuli
 from stimuli import quaternion as quat
 from stimuli.cost import (
-    ARCCOS2_COEFFS,
     CHORD2_COEFFS,
-    arccos2_poly,
+    CHORD2_F32_COEFFS,
     chord2_poly,
     cost_matrix,
     cost_rows,
-    fit_arccos2,
     fit_chord2,
     frame_features,
     role_terms,
@@ -72,15 +70,15 @@ def yawed(m: Motion, angle: float, shift: tuple[float, float]) -> Motion:
 
 
 # -- the polynomial ------------------------------------------------------------------------------
-def test_arccos2_polynomial_error_bound() -> None:
-    x = np.linspace(0.0, 1.0, 2_000_001)
-    err = np.abs(arccos2_poly(x) - np.arccos(x) ** 2)
-    assert err.max() < 4e-8
-    assert arccos2_poly(np.array([1.0]))[0] == 0.0  # exact zero for identical rotations
-
-
-def test_arccos2_coefficients_are_reproducible() -> None:
-    assert_allclose(fit_arccos2(), ARCCOS2_COEFFS, rtol=1e-6, atol=1e-9)
+def test_float32_chord_polynomial_relative_error_bound() -> None:
+    # the float32 kernel: relative accuracy down to tiny angles (still motions have tiny costs)
+    theta = np.concatenate([np.geomspace(1e-9, 1e-2, 1000), np.linspace(1e-2, np.pi / 2, 100001)])
+    m = (2.0 * np.sin(theta / 2.0)) ** 2
+    acc = np.full_like(m, CHORD2_F32_COEFFS[0])
+    for c in CHORD2_F32_COEFFS[1:]:
+        acc = acc * m + c
+    assert_allclose(m * acc, theta**2, rtol=2e-8, atol=0)
+    assert_allclose(fit_chord2(8), CHORD2_F32_COEFFS, rtol=1e-6, atol=1e-12)
 
 
 def test_chord_polynomial_relative_error_bound() -> None:
