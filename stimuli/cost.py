@@ -455,12 +455,25 @@ def _same_hemisphere(rot_a: FloatArray, rot_b: FloatArray) -> tuple[FloatArray, 
     half turn, like the Bandai thighs, have ``w`` near 0). The mean is the principal
     eigenvector of ``sum q q^T`` over both motions (Markley et al. 2007).
     """
-    both = np.concatenate([rot_a, rot_b], axis=0)  # (N + M, K, 4)
-    scatter = np.einsum("nki,nkj->kij", both, both)
-    inv_ref = quat.conjugate(np.linalg.eigh(scatter)[1][..., -1])  # (K, 4)
-    rel_a = quat.multiply(inv_ref[None], rot_a)
-    rel_b = quat.multiply(inv_ref[None], rot_b)
-    return quat.canonical(rel_a), quat.canonical(rel_b)
+    both = np.concatenate([rot_a, rot_b], axis=0).transpose(1, 0, 2)  # (K, N + M, 4)
+    scatter = both.transpose(0, 2, 1) @ both  # (K, 4, 4)
+    w, x, y, z = np.moveaxis(np.linalg.eigh(scatter)[1][..., -1], -1, 0)  # the means (K,)
+    # left multiplication by the conjugate mean as a 4x4 matrix per joint: q -> L q
+    left = np.stack(
+        [
+            np.stack([w, x, y, z], -1),
+            np.stack([-x, w, z, -y], -1),
+            np.stack([-y, -z, w, x], -1),
+            np.stack([-z, y, -x, w], -1),
+        ],
+        axis=-2,
+    )  # (K, 4, 4)
+    out = []
+    for rot in (rot_a, rot_b):
+        rel = rot.transpose(1, 0, 2) @ left.transpose(0, 2, 1)  # (K, N, 4)
+        rel = np.where(rel[..., :1] < 0.0, -rel, rel)
+        out.append(np.ascontiguousarray(rel.transpose(1, 0, 2)))
+    return out[0], out[1]
 
 
 def _prepare(fa: FrameFeatures, fb: FrameFeatures, nu: float, dtype: np.dtype[Any]) -> _Prepared:
