@@ -3,21 +3,18 @@ no acknowledged answer lost when the server is SIGKILLed in the middle of a stre
 
 from __future__ import annotations
 
-import threading
-import time
 from collections.abc import Callable
 from typing import Any
 
-import httpx
 import pytest
+from sigkill_stream import check_sigkill_mid_stream
 from sqlalchemy import select
 
 from app.db import make_engine, make_sessionmaker
-from app.models import Assignment, Response
+from app.models import Assignment
 from app.settings import Settings
 
 pytestmark = pytest.mark.slow
-RATINGS = {"quality": 3, "natural": 2, "realistic": 4, "noticeable": 1}
 
 
 def test_200_simultaneous_arrivals_stay_balanced(
@@ -43,87 +40,4 @@ def test_sigkill_mid_stream_loses_no_acknowledged_answer(
     app_client: Callable[[Settings], Any],
     make_bot: Callable[[Any], Any],
 ) -> None:
-    n = 18
-    with app_client(seeded) as client:
-        bots = []
-        for k in range(n):
-            b = make_bot(client)
-            b.start(participant=f"kill-{k}")
-            b.advance_to("questionnaire_1")
-            bots.append((b.token, f"kill-key-{k:04d}"))
-    server = live_server(seeded)
-    acked: dict[str, dict[str, Any]] = {}
-    lock = threading.Lock()
-    queue = list(bots)
-
-    def writer() -> None:
-        with httpx.Client(base_url=server.url, timeout=5) as http:
-            while True:
-                with lock:
-                    if not queue:
-                        return
-                    token, key = queue.pop(0)
-                body = {
-                    "step": "questionnaire_1",
-                    "answers": [{"item_id": i, "rating_raw": v} for i, v in RATINGS.items()],
-                }
-                try:
-                    resp = http.post(
-                        "/api/responses",
-                        json=body,
-                        headers={"x-participant-token": token, "Idempotency-Key": key},
-                    )
-                except httpx.TransportError:
-                    return
-                if resp.status_code == 201:
-                    with lock:
-                        acked[key] = resp.json()
-                time.sleep(0.01)
-
-    threads = [threading.Thread(target=writer) for _ in range(3)]
-    for t in threads:
-        t.start()
-    deadline = time.monotonic() + 20
-    while len(acked) < n // 3 and time.monotonic() < deadline:
-        time.sleep(0.005)
-    server.kill()
-    for t in threads:
-        t.join()
-    assert n // 3 <= len(acked) < n, "the kill should land mid-stream"
-
-    engine = make_engine(seeded)
-    with make_sessionmaker(engine)() as session:
-        stored = {
-            key: sorted((r.item_id, r.rating_raw) for r in rows)
-            for key in acked
-            if (
-                rows := list(
-                    session.scalars(select(Response).where(Response.idempotency_key == key))
-                )
-            )
-        }
-    engine.dispose()
-    assert set(stored) == set(acked)
-    assert all(v == sorted(RATINGS.items()) for v in stored.values())
-
-    # after a restart every client retries with its key: originals replayed, the rest stored
-    restarted = live_server(seeded)
-    with httpx.Client(base_url=restarted.url, timeout=10) as http:
-        for token, key in bots:
-            body = {
-                "step": "questionnaire_1",
-                "answers": [{"item_id": i, "rating_raw": v} for i, v in RATINGS.items()],
-            }
-            resp = http.post(
-                "/api/responses",
-                json=body,
-                headers={"x-participant-token": token, "Idempotency-Key": key},
-            )
-            assert resp.status_code == 201, resp.text
-            if key in acked:
-                assert resp.json() == acked[key]
-    engine = make_engine(seeded)
-    with make_sessionmaker(engine)() as session:
-        total = len(list(session.scalars(select(Response.id))))
-    engine.dispose()
-    assert total == 4 * n
+    check_sigkill_mid_stream(seeded, live_server, app_client, make_bot)

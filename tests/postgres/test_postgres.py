@@ -9,6 +9,7 @@ from typing import Any
 import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.migration import MigrationContext
+from sigkill_stream import check_sigkill_mid_stream
 from sqlalchemy import inspect
 
 from app.db import Base, make_engine
@@ -86,3 +87,15 @@ def test_200_simultaneous_arrivals_stay_balanced(
     groups = sizes(pg_settings)
     assert sum(groups.values()) == 200
     assert abs(groups.get(1, 0) - groups.get(2, 0)) <= 1
+
+
+@pytest.mark.slow
+def test_sigkill_mid_stream_loses_no_acknowledged_answer(
+    pg_settings: Settings,
+    prepare_db: Callable[[Settings], Any],
+    live_server: Callable[[Settings], Any],
+    app_client: Callable[[Settings], Any],
+    make_bot: Callable[[Any], Any],
+) -> None:
+    prepare_db(pg_settings)
+    check_sigkill_mid_stream(pg_settings, live_server, app_client, make_bot)
