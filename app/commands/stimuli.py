@@ -9,6 +9,7 @@ from pathlib import Path
 
 from stimuli.activity import trim_idle
 from stimuli.bvh import load_bvh
+from stimuli.clips import Blend
 from stimuli.motion import Motion
 from stimuli.resample import resample
 from stimuli.stimulus_pairs import instruction_examples, stimulus_pair, write_stimulus_set
@@ -23,7 +24,8 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         description=(
             "For MOTION (to B, default itself) find each weight set's globally optimal "
             "transition (3 s context each side, |i - j| >= 1 s for a clip with itself), make "
-            "the 6 s clips cut at t = 3 s (no blending), the instruction examples (an uncut "
+            "the 6 s clips cut at t = 3 s (no blending unless --blend), the instruction examples "
+            "(an uncut "
             "walk and the highest-cost transition) and write each as BVH and player JSON with "
             "a manifest (sources and SHA-256, frames, costs under both weight sets, weight "
             "provenance, code version)."
@@ -47,6 +49,26 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
             "search the whole take; by default the still start and end (mean joint speed "
             "below 0.15 m/s) are cut off first, since cuts between still frames show nothing"
         ),
+    )
+    p.add_argument(
+        "--blend",
+        choices=("slerp", "linear"),
+        default=None,
+        help="cross-fade across the cut (slerp or linear/nlerp rotations); default: a hard cut, "
+        "as in the paper",
+    )
+    p.add_argument(
+        "--blend-window",
+        type=float,
+        default=0.5,
+        metavar="SECONDS",
+        help="total length of the cross-fade, centred on the cut (default 0.5 s)",
+    )
+    p.add_argument(
+        "--blend-ease",
+        choices=("ease-in-out", "linear"),
+        default="ease-in-out",
+        help="weight curve of the cross-fade (default ease-in-out)",
     )
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.set_defaults(handler=run)
@@ -77,11 +99,16 @@ def run(args: argparse.Namespace) -> int:
         walk = _load(args.walk)
         sources[walk.name] = args.walk
     sets = [wa, wb]
+    blend = (
+        Blend(kind=args.blend, window_s=args.blend_window, ease=args.blend_ease)
+        if args.blend is not None
+        else None
+    )
     clips = [
-        *stimulus_pair(a, b, weight_sets=sets),
+        *stimulus_pair(a, b, weight_sets=sets, blend=blend),
         *instruction_examples(walk, a, weights=wb, weight_sets=sets),
     ]
-    path = write_stimulus_set(clips, sets, args.out, sources=sources)
+    path = write_stimulus_set(clips, sets, args.out, sources=sources, blend=blend)
     for c in clips:
         costs = ", ".join(f"{k} {v:.5g}" for k, v in c.costs.items())
         sys.stdout.write(

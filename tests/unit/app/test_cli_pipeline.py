@@ -87,6 +87,25 @@ def test_stimuli_command(lib: Path, tmp_path: Path) -> None:
     assert data["clips"][0]["source_a"]["file"] == str(motion)
 
 
+def test_stimuli_command_with_blending(lib: Path, tmp_path: Path) -> None:
+    motion = lib / "synthetic-walk-0.bvh"
+    hard, soft = tmp_path / "hard", tmp_path / "soft"
+    assert main(["stimuli", str(motion), "--out", str(hard)]) == 0
+    argv = ["stimuli", str(motion), "--out", str(soft), "--blend", "slerp", "--blend-window", "0.4"]
+    assert main(argv) == 0
+    data = json.loads((soft / "manifest.json").read_text(encoding="utf-8"))
+    assert data["blend"]["kind"] == "slerp"
+    assert data["blend"]["window_s"] == pytest.approx(0.4)
+    assert json.loads((hard / "manifest.json").read_text(encoding="utf-8"))["blend"] is None
+    a = json.loads((hard / "original.json").read_text(encoding="utf-8"))["frames"]
+    b = json.loads((soft / "original.json").read_text(encoding="utf-8"))["frames"]
+    differ = [k for k in range(len(a)) if a[k] != b[k]]
+    # only the 0.4 s window around the cut at frame 90 (6 frames each side) is blended
+    assert differ
+    assert min(differ) >= 90 - 6
+    assert max(differ) <= 90 + 5
+
+
 def test_reproduce_on_a_folder(lib: Path, tmp_path: Path) -> None:
     out = tmp_path / "rep"
     assert main(["reproduce", str(lib), "--out", str(out)]) == 0
