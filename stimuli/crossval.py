@@ -72,11 +72,22 @@ class LooResult:
 
 
 def _optimum(
-    a: Motion, b: Motion | None, weights: WeightSet, context_s: float, min_gap_s: float
+    a: Motion,
+    b: Motion | None,
+    weights: WeightSet,
+    context_s: float,
+    min_gap_s: float,
+    floor_aligned: bool,
 ) -> Transition | None:
     try:
         return optimal_transition(
-            a, b, weights=weights, nu=weights.nu, context_s=context_s, min_gap_s=min_gap_s
+            a,
+            b,
+            weights=weights,
+            nu=weights.nu,
+            context_s=context_s,
+            min_gap_s=min_gap_s,
+            floor_aligned=floor_aligned,
         )
     except SearchError:
         return None
@@ -99,7 +110,8 @@ def leave_one_out(
     labels, motions
         The training data.
     nu, floor_aligned
-        As for :func:`stimuli.fitting.fit_weights`.
+        As for :func:`stimuli.fitting.fit_weights`; ``floor_aligned`` also applies to the
+        optimal-transition searches.
     context_s, min_gap_s
         Admissibility of the optimal-transition search (seconds). The default context is
         1 s rather than the stimuli's 3 s because training clips are often shorter than 6 s.
@@ -122,15 +134,21 @@ def leave_one_out(
             labels=tuple(design.labels[r] for r in keep),
             nu=design.nu,
         )
-        loo = fit_weights(sub.labels, motions, design=sub, name=f"loo-{k}")
+        loo = fit_weights(
+            sub.labels, motions, design=sub, name=f"loo-{k}", floor_aligned=floor_aligned
+        )
         weight_sets.append(loo.weights)
         pair = (t.clip_a, t.clip_b)
         a = motions[t.clip_a]
         b = None if t.clip_a == t.clip_b else motions[t.clip_b]
         if pair not in full_opt:
-            full_opt[pair] = _optimum(a, b, full.weights, context_s, min_gap_s)
+            full_opt[pair] = _optimum(a, b, full.weights, context_s, min_gap_s, floor_aligned)
         f = full_opt[pair]
-        o = _optimum(a, b, loo.weights, context_s, min_gap_s) if f is not None else None
+        o = (
+            _optimum(a, b, loo.weights, context_s, min_gap_s, floor_aligned)
+            if f is not None
+            else None
+        )
         row: dict[str, object] = {
             "row": k,
             "clip_a": t.clip_a,
@@ -179,9 +197,13 @@ def transfer_test(
     other: Motion | None = None,
     context_s: float = 3.0,
     min_gap_s: float = 1.0,
+    floor_aligned: bool = True,
     progress: Progress | None = None,
 ) -> TransferResult:
     """Each weight set's optimal transition on ``held_out`` (to ``other``, default itself).
+
+    ``context_s``, ``min_gap_s`` and ``floor_aligned`` are as for
+    :func:`stimuli.search.optimal_transition`.
 
     Raises
     ------
@@ -195,11 +217,18 @@ def transfer_test(
         nu=reference_weights.nu,
         context_s=context_s,
         min_gap_s=min_gap_s,
+        floor_aligned=floor_aligned,
     )
     rows = []
     for k, w in enumerate(weight_sets):
         t = optimal_transition(
-            held_out, other, weights=w, nu=w.nu, context_s=context_s, min_gap_s=min_gap_s
+            held_out,
+            other,
+            weights=w,
+            nu=w.nu,
+            context_s=context_s,
+            min_gap_s=min_gap_s,
+            floor_aligned=floor_aligned,
         )
         rows.append(
             {
@@ -223,8 +252,12 @@ def nu_sweep(
     nus: npt.ArrayLike | None = None,
     context_s: float = 3.0,
     min_gap_s: float = 1.0,
+    floor_aligned: bool = True,
 ) -> pd.DataFrame:
     """The global minimum's location as ``nu`` varies (default 0 and 0.01 … 100, log-spaced).
+
+    ``context_s``, ``min_gap_s`` and ``floor_aligned`` are as for
+    :func:`stimuli.search.optimal_transition`.
 
     Returns a DataFrame with columns ``nu, i, j, cost, deviation_frames`` (deviation from the
     optimum at ``weights.nu``).
@@ -234,12 +267,24 @@ def nu_sweep(
         dtype=np.float64,
     )
     ref = optimal_transition(
-        a, b, weights=weights, nu=weights.nu, context_s=context_s, min_gap_s=min_gap_s
+        a,
+        b,
+        weights=weights,
+        nu=weights.nu,
+        context_s=context_s,
+        min_gap_s=min_gap_s,
+        floor_aligned=floor_aligned,
     )
     rows = []
     for nu in grid:
         t = optimal_transition(
-            a, b, weights=weights, nu=float(nu), context_s=context_s, min_gap_s=min_gap_s
+            a,
+            b,
+            weights=weights,
+            nu=float(nu),
+            context_s=context_s,
+            min_gap_s=min_gap_s,
+            floor_aligned=floor_aligned,
         )
         rows.append(
             {

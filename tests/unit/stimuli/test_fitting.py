@@ -157,3 +157,37 @@ def test_transfer_and_nu_sweep(motions) -> None:
     sweep = nu_sweep(walk, weights=ORIGINAL, nus=[0.0, 1.0, 100.0], context_s=2.0)
     assert sweep.nu.tolist() == [0.0, 1.0, 100.0]
     assert sweep.loc[sweep.nu == 1.0, "deviation_frames"].item() == 0
+
+
+def test_leave_one_out_searches_in_raw_coordinates_when_not_floor_aligned(motions) -> None:
+    """floor_aligned=False reaches the optimal-transition searches, not only the fit."""
+    labels = _labels(motions, 9, seed=5)
+    raw = leave_one_out(labels, motions, floor_aligned=False, context_s=1.0, min_gap_s=1.0)
+    aligned = leave_one_out(labels, motions, context_s=1.0, min_gap_s=1.0)
+    cols = ["i_full", "j_full", "i_loo", "j_loo"]
+    moved = False
+    for k, t in enumerate(labels):
+        a = motions[t.clip_a]
+        b = None if t.clip_a == t.clip_b else motions[t.clip_b]
+        kw = {"context_s": 1.0, "min_gap_s": 1.0, "floor_aligned": False}
+        full = optimal_transition(a, b, weights=raw.full.weights, **kw)
+        loo = optimal_transition(a, b, weights=raw.weight_sets[k], **kw)
+        row = raw.table.iloc[k]
+        assert (row.i_full, row.j_full, row.i_loo, row.j_loo) == (full.i, full.j, loo.i, loo.j)
+        moved |= row[cols].tolist() != aligned.table.iloc[k][cols].tolist()
+    assert moved, "the synthetic clips should give some different optimum in raw coordinates"
+
+
+def test_transfer_and_nu_sweep_pass_floor_aligned(motions) -> None:
+    walk, run = motions["walk"], motions["walk2"]
+    kw = {"context_s": 2.0, "floor_aligned": False}
+    tr = transfer_test([ORIGINAL], walk, ORIGINAL, other=run, **kw)
+    direct = optimal_transition(walk, run, weights=ORIGINAL, **kw)
+    assert (tr.reference.i, tr.reference.j) == (direct.i, direct.j)
+    assert tr.table.iloc[0].cost == pytest.approx(direct.cost, rel=1e-12)
+    sweep = nu_sweep(walk, run, weights=ORIGINAL, nus=[0.0], **kw)
+    at0 = optimal_transition(walk, run, weights=ORIGINAL, nu=0.0, **kw)
+    assert (sweep.i.item(), sweep.j.item()) == (at0.i, at0.j)
+    assert sweep.cost.item() == pytest.approx(at0.cost, rel=1e-12)
+    aligned = optimal_transition(walk, run, weights=ORIGINAL, context_s=2.0)
+    assert aligned.cost != pytest.approx(direct.cost, rel=1e-9), "raw must differ from aligned"
