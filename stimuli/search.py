@@ -146,6 +146,15 @@ def _no_admissible(a: Motion, b: Motion, context_s: float, min_gap_s: float, sam
     )
 
 
+def _same_clip(a: Motion, b: Motion | None) -> bool:
+    """Whether the search is A with itself: ``b`` is None, ``a`` itself, or an equal load.
+
+    Two loads of one file are distinct objects; without this they would be searched as two
+    clips, and ``i = j`` (cost 0) would be the trivial optimum.
+    """
+    return b is None or b is a or (b.name == a.name and b == a)
+
+
 def _search(
     a: Motion,
     b: Motion | None,
@@ -159,7 +168,7 @@ def _search(
     worst: bool,
 ) -> Transition:
     b_ = a if b is None else b
-    same = b is None or b is a
+    same = _same_clip(a, b)
     d32 = cost_matrix(a, b_, weights=weights, nu=nu, floor_aligned=floor_aligned, dtype=dtype)
     mask = admissible_mask(
         a.n_frames, b_.n_frames, a.fps, context_s=context_s, min_gap_s=min_gap_s, same_clip=same
@@ -207,8 +216,9 @@ def optimal_transition(
     Parameters
     ----------
     a, b
-        Motions A and B at the same frame rate; ``b=None`` (or ``b is a``) searches A with
-        itself, with the ``min_gap_s`` exclusion.
+        Motions A and B at the same frame rate; ``b=None`` (or ``b is a``, or ``b`` equal to
+        ``a`` with the same name, e.g. a second load of the file) searches A with itself, with
+        the ``min_gap_s`` exclusion.
     weights, nu, floor_aligned
         The cost, as for :func:`stimuli.cost.cost_matrix` (``nu=None``: ``weights.nu``).
     context_s, min_gap_s
@@ -371,7 +381,7 @@ def best_local_minima(
         ]
     a = source
     b_ = a if b is None else b
-    same = b is None or b is a
+    same = _same_clip(a, b)
     d = cost_matrix(a, b_, weights=weights, nu=nu, floor_aligned=floor_aligned)
     adm = admissible_mask(
         a.n_frames, b_.n_frames, a.fps, context_s=context_s, min_gap_s=min_gap_s, same_clip=same

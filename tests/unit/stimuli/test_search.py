@@ -8,6 +8,7 @@ from numpy.testing import assert_array_equal
 from reference_cost import random_motion, reference_cost
 
 import stimuli
+from stimuli.bvh import load_bvh, save_bvh
 from stimuli.cost import cost_matrix
 from stimuli.errors import SearchError, ShapeError
 from stimuli.motion import Motion
@@ -123,6 +124,31 @@ def test_b_is_a_counts_as_the_same_clip() -> None:
     t2 = optimal_transition(a, None, context_s=1.0, min_gap_s=0.5)
     assert t1 == t2
     assert abs(t1.i - t1.j) >= 5
+
+
+def test_two_loads_of_one_file_count_as_the_same_clip(tmp_path) -> None:
+    """Distinct but equal objects of one clip still get the |i - j| gap (no trivial i = j)."""
+    path = tmp_path / "clip.bvh"
+    save_bvh(random_motion(40, 13, fps=10.0, name="clip"), path)
+    a, b = load_bvh(path), load_bvh(path)
+    assert a is not b
+    assert a == b
+    assert a.name == b.name
+    want = optimal_transition(a, None, context_s=1.0, min_gap_s=0.5)
+    for search in (optimal_transition, worst_transition):
+        assert search(a, b, context_s=1.0, min_gap_s=0.5) == search(
+            a, None, context_s=1.0, min_gap_s=0.5
+        )
+    assert abs(want.i - want.j) >= 5
+    assert want.cost > 0.0
+    got = best_local_minima(a, b, k=3, context_s=1.0, min_gap_s=0.5)
+    assert got == best_local_minima(a, None, k=3, context_s=1.0, min_gap_s=0.5)
+    assert all(abs(t.i - t.j) >= 5 for t in got)
+    # equal frames under another name are a different clip: i = j (cost 0) is admissible
+    twin = Motion(a.skeleton, a.translations, a.rotations, a.fps, name="twin", roles=a.roles)
+    other = optimal_transition(a, twin, context_s=1.0, min_gap_s=0.5)
+    assert other.i == other.j
+    assert other.cost == pytest.approx(0.0, abs=1e-12)
 
 
 def _periodic(n: int, period: int, fps: float = 10.0) -> Motion:
