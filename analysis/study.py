@@ -394,7 +394,8 @@ def analyze(
         )
         keep = set(n_cf.index[n_cf == 2 * len(chosen)])
         excluded = sorted(set(data["participant_id"]) - keep)
-        data = validate_responses(data[data.participant_id.isin(keep)])
+        # complete for the analysed items only: other items may still lack a rating
+        data = validate_responses(data[data.participant_id.isin(keep)], require_complete=False)
     per = data.groupby("order")["participant_id"].nunique()
     n_per_order = {o: int(per.get(o, 0)) for o in ORDERS}
     mixed = {i: mixed_anova(data, i, ss_type=ss_type) for i in chosen}

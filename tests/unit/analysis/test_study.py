@@ -91,3 +91,21 @@ def test_drop_incomplete(responses: pd.DataFrame) -> None:
     assert res.excluded == ("p005",)
     assert res.n_participants == 25
     assert not np.isnan(float(res.mixed["realistic"].effect("cost_function")["F"]))
+
+
+def test_drop_incomplete_only_requires_the_analysed_items(responses: pd.DataFrame) -> None:
+    """A missing rating of an item not analysed neither excludes nor fails anyone."""
+    drop = (
+        (responses.participant_id == "p005")
+        & (responses.item_id == "quality")
+        & (responses.cost_function == "optimized")
+    )
+    assert drop.sum() == 1
+    res = analyze(responses[~drop], items=["realistic"], drop_incomplete=True)
+    assert res.items == ("realistic",)
+    assert res.excluded == ()
+    assert res.n_participants == 26
+    with pytest.raises(AnalysisError, match="participant 'p005'"):
+        analyze(responses[~drop], items=["quality"])
+    only = analyze(responses[~drop], items=["quality"], drop_incomplete=True)
+    assert only.excluded == ("p005",)
