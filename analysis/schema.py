@@ -10,6 +10,7 @@ CSV empties arrive as NaN; both NaN and ``""`` count as empty.
 from __future__ import annotations
 
 import json
+import math
 from os import PathLike
 from pathlib import Path
 
@@ -69,6 +70,17 @@ def _text(s: pd.Series) -> pd.Series:
     return out.map(lambda v: str(v).strip()).astype(object)
 
 
+_MAX_INT = float(2**53)
+"""Largest integer magnitude accepted: every integer up to it is exact in float64."""
+
+
+def _as_float(v: object) -> float:
+    try:
+        return float(v)  # type: ignore[arg-type]
+    except (TypeError, ValueError, OverflowError):
+        return math.nan
+
+
 def _integers(df: pd.DataFrame, col: str, *, allow_empty: bool) -> pd.Series:
     raw = df[col]
     empty = _empty(raw)
@@ -76,9 +88,17 @@ def _integers(df: pd.DataFrame, col: str, *, allow_empty: bool) -> pd.Series:
         rows = list(df.index[empty][:10])
         raise SchemaError(f"column {col!r} has missing values in rows {rows}; expected integers")
     num = pd.to_numeric(raw.where(~empty), errors="coerce")
+    if num.dtype == object:  # Python ints beyond int64 and the like: no numeric dtype
+        num = pd.to_numeric(num.map(_as_float), errors="coerce")
     bad = ~empty & (num.isna() | (num != np.round(num)))
     if bad.any():
         raise SchemaError(f"column {col!r} has non-integer values: {_show(raw[bad])}")
+    huge = ~empty & (num.abs() > _MAX_INT)
+    if huge.any():
+        raise SchemaError(
+            f"column {col!r} has values out of range: {_show(raw[huge])}; "
+            f"expected integers of magnitude at most 2**53"
+        )
     return num.astype("Int64")
 
 
@@ -253,6 +273,19 @@ def validate_responses(df: pd.DataFrame, *, require_complete: bool = True) -> pd
     return out[list(COLUMNS)].copy()
 
 
+def _json_kind(v: object) -> str:
+    kinds = {dict: "object", list: "array", str: "string", bool: "boolean", type(None): "null"}
+    return kinds.get(type(v), "number")
+
+
+def _json_shape(records: object) -> str:
+    """How ``records`` fails to be an array of objects: ``"a number (5)"``, …"""
+    if not isinstance(records, list):
+        return f"{_json_kind(records)} ({json.dumps(records)[:40]})"
+    k = next(k for k, r in enumerate(records) if not isinstance(r, dict))
+    return f"an array whose item {k} is {_json_kind(records[k])} ({json.dumps(records[k])[:40]})"
+
+
 def load_responses(path: str | PathLike[str], *, require_complete: bool = True) -> pd.DataFrame:
     """Read an exported responses table (``.csv`` or ``.json`` records) and validate it.
 
@@ -274,14 +307,23 @@ def load_responses(path: str | PathLike[str], *, require_complete: bool = True) 
         If the file cannot be parsed or the table does not follow SPEC §6.
     """
     p = Path(path)
+    shape = ""
     try:
         if p.suffix.lower() == ".json":
             records = json.loads(p.read_text(encoding="utf-8"))
             if isinstance(records, dict) and "responses" in records:
                 records = records["responses"]
-            df = pd.DataFrame.from_records(records)
+            if not isinstance(records, list) or not all(isinstance(r, dict) for r in records):
+                shape = _json_shape(records)
+            else:
+                df = pd.DataFrame.from_records(records)
         else:
             df = pd.read_csv(p, dtype=str, keep_default_na=True, encoding="utf-8")
     except (OSError, ValueError, UnicodeDecodeError) as exc:
         raise SchemaError(f"cannot read responses file {str(p)!r}: {exc}") from exc
+    if shape:
+        raise SchemaError(
+            f"responses file {str(p)!r} must hold a JSON array of objects (or "
+            f'{{"responses": [...]}}); got {shape}'
+        )
     return validate_responses(df, require_complete=require_complete)

@@ -195,3 +195,45 @@ def test_unreadable_file(tmp_path: Path) -> None:
 def test_not_a_dataframe() -> None:
     with pytest.raises(SchemaError, match="must be a pandas DataFrame, got list"):
         validate_responses([1, 2])  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("col", "value"),
+    [
+        ("rt_ms", "inf"),
+        ("rating", "1e400"),
+        ("group", "-inf"),
+        ("rt_ms", "1e30"),
+        ("rt_ms", 10**30),
+    ],
+)
+def test_infinite_or_huge_integers_are_refused(
+    responses: pd.DataFrame, col: str, value: object
+) -> None:
+    df = responses.astype({col: object})
+    df.loc[0, col] = value
+    with pytest.raises(AnalysisError, match=rf"column '{col}' has values out of range: \['"):
+        validate_responses(df)
+
+
+def test_largest_exact_integer_is_accepted(responses: pd.DataFrame) -> None:
+    df = responses.copy()
+    df.loc[0, "rt_ms"] = 2**53
+    assert validate_responses(df).loc[0, "rt_ms"] == 2**53
+
+
+@pytest.mark.parametrize(
+    ("text", "got"),
+    [
+        ("5", r"got number \(5\)"),
+        ("null", r"got null"),
+        ("[1, 2]", r"got an array whose item 0 is number \(1\)"),
+        ('[{"a": 1}, 3]', r"got an array whose item 1 is number \(3\)"),
+        ('{"responses": "x"}', r'got string \("x"\)'),
+    ],
+)
+def test_json_that_is_not_a_list_of_objects(tmp_path: Path, text: str, got: str) -> None:
+    path = tmp_path / "r.json"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(AnalysisError, match=r"r\.json' must hold a JSON array of objects.*" + got):
+        load_responses(path)
