@@ -212,6 +212,23 @@ def test_source_text_or_path(tmp_path: Path, tiny_text: str) -> None:
     assert load_bvh(tiny_text, name="clip").name == "clip"
 
 
+@pytest.mark.parametrize("name", ["hierarchy_walk.bvh", "HIERARCHY.bvh", "Hierarchy-2.bvh"])
+def test_relative_path_starting_with_hierarchy_is_a_path(
+    tmp_path: Path, tiny_text: str, monkeypatch: pytest.MonkeyPatch, name: str
+) -> None:
+    (tmp_path / name).write_text(tiny_text, encoding="utf-8")
+    monkeypatch.chdir(tmp_path)
+    motion = load_bvh(name)
+    assert motion.name == Path(name).stem
+    assert motion == load_bvh(tiny_text)
+
+
+@pytest.mark.parametrize("text", ["HIERARCHY", " hierarchy\tROOT Hips", "\ufeffHierarchy ROOT"])
+def test_hierarchy_then_space_or_end_is_text(text: str) -> None:
+    with pytest.raises(BvhError, match=r"^<string>"):
+        load_bvh(text)
+
+
 @pytest.mark.parametrize(
     ("frame_time", "fps"),
     [
