@@ -144,9 +144,23 @@ def parse_labels(
 def load_labels(
     path: str | Path, motions: Mapping[str, Motion] | None = None
 ) -> list[LabelledTransition]:
-    """Read and validate a labelled-transitions CSV file (see :func:`parse_labels`)."""
+    """Read and validate a labelled-transitions CSV file (see :func:`parse_labels`).
+
+    Raises
+    ------
+    LabelsError
+        The file cannot be read (missing, a directory, not UTF-8) or its labels are invalid.
+    """
     p = Path(path)
-    return parse_labels(p.read_text(encoding="utf-8"), motions, source=str(p))
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise LabelsError(f"{p}: cannot read the labels file: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise LabelsError(
+            f"{p}: the labels file is not UTF-8 text ({exc.reason} at offset {exc.start})"
+        ) from exc
+    return parse_labels(text, motions, source=str(p))
 
 
 def format_labels(labels: Iterable[LabelledTransition]) -> str:

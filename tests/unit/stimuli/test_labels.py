@@ -87,3 +87,18 @@ def test_bad_rows_name_the_row(body: str, match: str) -> None:
 def test_bad_headers(text: str, match: str) -> None:
     with pytest.raises(LabelsError, match=match):
         parse_labels(text, LIBRARY)
+
+
+def test_unreadable_files_are_labels_errors(tmp_path) -> None:
+    missing = tmp_path / "missing.csv"
+    with pytest.raises(LabelsError, match=r"missing\.csv: cannot read the labels file: No such"):
+        load_labels(missing)
+    with pytest.raises(LabelsError, match=r"cannot read the labels file: Is a directory"):
+        load_labels(tmp_path)
+    latin = tmp_path / "latin1.csv"
+    latin.write_bytes("clip_a,i,clip_b,j,label\nw\xe4lk,1,walk,2,good\n".encode("latin-1"))
+    with pytest.raises(
+        LabelsError,
+        match=r"latin1\.csv: the labels file is not UTF-8 text \(invalid .* at offset 25\)",
+    ):
+        load_labels(latin)
