@@ -2,10 +2,10 @@
 
 Convention (shared with :mod:`stimuli.search`): frame ``i`` of A is *replaced* by frame ``j``
 of B. The clip is ``A[i - n_before .. i - 1]`` followed by ``B[j .. j + n_after - 1]`` with
-``n_before = round(before_s * fps)`` and ``n_after = round(after_s * fps)`` (90 + 90 = 180
-frames at 30 fps), so the cut is at clip frame ``n_before`` (t = 3 s): that frame is B's
-frame ``j``. An admissible transition therefore has ``i >= n_before`` and
-``j <= n_b - n_after``.
+``n_before = round(before_s * fps)`` and ``n_after = round(after_s * fps)``, rounded half up
+as :func:`stimuli.search.seconds_to_frames` does (90 + 90 = 180 frames at 30 fps), so the
+cut is at clip frame ``n_before`` (t = 3 s): that frame is B's frame ``j``. An admissible
+transition therefore has ``i >= n_before`` and ``j <= n_b - n_after``.
 
 The B part is moved rigidly on the floor: rotated about the vertical axis by
 ``heading_A[i] - heading_B[j]`` and translated along the two horizontal axes (heights are
@@ -27,6 +27,7 @@ import numpy.typing as npt
 from stimuli import quaternion as quat
 from stimuli.errors import StimuliError
 from stimuli.motion import Motion
+from stimuli.search import seconds_to_frames
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -74,7 +75,7 @@ class Blend:
 
     def half_frames(self, fps: float) -> int:
         """``h``: blended frames on each side of the cut at ``fps`` (at least 1)."""
-        return max(1, round(self.window_s * fps / 2))
+        return max(1, seconds_to_frames(self.window_s / 2, fps, "Blend.window_s / 2"))
 
     def weights(self, fps: float) -> FloatArray:
         """``alpha`` (2h,): the weight of B on clip frames ``c - h .. c + h - 1``."""
@@ -87,8 +88,11 @@ class Blend:
 
 
 def clip_cut_frame(fps: float, before_s: float = 3.0) -> int:
-    """The clip frame that shows B's frame ``j``: ``round(before_s * fps)`` (90 at 30 fps)."""
-    return round(before_s * fps)
+    """The clip frame that shows B's frame ``j``: ``round(before_s * fps)`` (90 at 30 fps).
+
+    Rounded half up (:func:`stimuli.search.seconds_to_frames`), like the search's context.
+    """
+    return seconds_to_frames(before_s, fps, "before_s")
 
 
 def _check_compatible(a: Motion, b: Motion) -> None:
@@ -110,13 +114,19 @@ def _check_compatible(a: Motion, b: Motion) -> None:
 
 
 def _frame_counts(fps: float, before_s: float, after_s: float) -> tuple[int, int]:
-    n_before, n_after = round(before_s * fps), round(after_s * fps)
+    n_before = seconds_to_frames(before_s, fps, "before_s")
+    n_after = seconds_to_frames(after_s, fps, "after_s")
     if n_before < 1 or n_after < 1:
         raise StimuliError(
             f"before_s and after_s must each give at least one frame at {fps:g} fps, got "
             f"{before_s} s and {after_s} s"
         )
     return n_before, n_after
+
+
+def _check_index(k: object, what: str) -> None:
+    if isinstance(k, bool) or not isinstance(k, int | np.integer):
+        raise StimuliError(f"frame index {what} must be an integer, got {k!r}")
 
 
 def floor_aligned(b: Motion, j: int, a: Motion, i: int) -> Motion:
@@ -187,8 +197,8 @@ def make_clip(
     Raises
     ------
     StimuliError
-        Different skeletons, rates or up axes, or frames out of range (naming i, j and the
-        lengths).
+        Different skeletons, rates or up axes, non-integer frames, or frames out of range
+        (naming i, j and the lengths).
 
     Examples
     --------
@@ -200,6 +210,8 @@ def make_clip(
     (180, 'synthetic-walk-0[120]->synthetic-walk-1[60]')
     """
     _check_compatible(a, b)
+    _check_index(i, "i")
+    _check_index(j, "j")
     n_before, n_after = _frame_counts(a.fps, before_s, after_s)
     if not (n_before <= i < a.n_frames) or not (0 <= j <= b.n_frames - n_after):
         raise StimuliError(
@@ -276,9 +288,10 @@ def example_walk(motion: Motion, start: int = 0, *, duration_s: float = 6.0) -> 
     Raises
     ------
     StimuliError
-        When the excerpt does not fit in the motion.
+        When ``start`` is not an integer or the excerpt does not fit in the motion.
     """
-    n = round(duration_s * motion.fps)
+    _check_index(start, "start")
+    n = seconds_to_frames(duration_s, motion.fps, "duration_s")
     if n < 1 or start < 0 or start + n > motion.n_frames:
         raise StimuliError(
             f"a {duration_s} s excerpt ({n} frames) from frame {start} does not fit in "

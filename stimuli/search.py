@@ -78,12 +78,29 @@ class Transition:
 
 
 def seconds_to_frames(seconds: float, fps: float, what: str = "duration") -> int:
-    """``round(seconds * fps)``, rounded half up; SearchError for negative or non-finite."""
-    if not (math.isfinite(seconds) and seconds >= 0.0):
+    """``round(seconds * fps)``, rounded half up (frames).
+
+    Raises
+    ------
+    SearchError
+        ``seconds`` not a finite real number >= 0, ``fps`` not a finite real number > 0, or
+        product too large for a frame count.
+    """
+    if not (_is_real(seconds) and math.isfinite(seconds) and seconds >= 0.0):
         raise SearchError(f"{what} must be a finite number of seconds >= 0, got {seconds!r}")
-    if not (math.isfinite(fps) and fps > 0.0):
+    if not (_is_real(fps) and math.isfinite(fps) and fps > 0.0):
         raise SearchError(f"fps must be a positive number, got {fps!r}")
-    return math.floor(seconds * fps + 0.5)
+    frames = float(seconds) * float(fps) + 0.5
+    if not math.isfinite(frames):
+        raise SearchError(
+            f"{what} of {seconds!r} s at {fps:g} fps is too many frames to count; "
+            "expected a finite duration"
+        )
+    return math.floor(frames)
+
+
+def _is_real(x: object) -> bool:
+    return isinstance(x, int | float | np.integer | np.floating) and not isinstance(x, bool)
 
 
 def admissible_mask(

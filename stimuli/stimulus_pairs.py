@@ -27,7 +27,7 @@ from stimuli.cost import cost_rows
 from stimuli.errors import StimuliError
 from stimuli.motion import Motion
 from stimuli.player_data import player_clip
-from stimuli.search import Transition, optimal_transition, worst_transition
+from stimuli.search import Transition, optimal_transition, seconds_to_frames, worst_transition
 from stimuli.weights import OPTIMIZED, ORIGINAL, WeightSet
 
 MANIFEST_FORMAT = "transition-study/stimulus-set"
@@ -176,7 +176,7 @@ def instruction_examples(
     list of StimulusClip
         ``example-walk`` then ``example-egregious``.
     """
-    n = round(duration_s * walk.fps)
+    n = seconds_to_frames(duration_s, walk.fps, "duration_s")
     if walk.n_frames < n:
         raise StimuliError(
             f"the example walk needs {n} frames ({duration_s} s); {walk.name!r} has {walk.n_frames}"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -22,6 +23,7 @@ from stimuli.clips import (
 )
 from stimuli.errors import StimuliError
 from stimuli.motion import Motion
+from stimuli.search import admissible_mask, seconds_to_frames
 from stimuli.skeleton import Skeleton
 from stimuli.synthetic import synthetic_motion
 
@@ -287,3 +289,47 @@ def test_egregious_clip_is_a_hard_cut(a: Motion, b: Motion) -> None:
     assert np.array_equal(bad.rotations, ref.rotations)
     assert np.array_equal(bad.translations, ref.translations)
     assert bad.name.startswith("egregious:")
+
+
+# -- frame counts round half up, like the search's context --------------------------------------
+def test_half_frame_counts_round_up_as_the_search_does(a: Motion, b: Motion) -> None:
+    """0.75 s at 30 fps is 22.5 frames: 23 here and in the search (round() would give 22)."""
+    assert seconds_to_frames(0.75, 30.0) == 23
+    mask = admissible_mask(a.n_frames, b.n_frames, 30.0, context_s=0.75, same_clip=False)
+    i_min, j_max = int(np.nonzero(mask)[0].min()), int(np.nonzero(mask)[1].max())
+    assert (i_min, j_max) == (23, b.n_frames - 23)
+    clip = make_clip(a, i_min, b, j_max, before_s=0.75, after_s=0.75)
+    assert clip.n_frames == 46
+    assert clip_cut_frame(30.0, 0.75) == 23
+    assert np.array_equal(clip.rotations[:23], a.rotations[:23])
+    with pytest.raises(StimuliError, match=r"i must be in 23\.\."):
+        make_clip(a, 22, b, 0, before_s=0.75, after_s=0.75)
+    assert example_walk(a, 0, duration_s=0.75).n_frames == 23
+    assert Blend(window_s=0.3).half_frames(30.0) == 5  # 4.5 rounds up
+    assert egregious_clip(a, 100, b, 0, before_s=0.75, after_s=0.75).n_frames == 46
+
+
+@pytest.mark.parametrize("bad", [100.0, 100.5, "100", None, True, np.float64(100.0)])
+def test_non_integer_frame_indices_are_refused(a: Motion, b: Motion, bad: object) -> None:
+    got = re.escape(repr(bad))
+    with pytest.raises(StimuliError, match=rf"frame index i must be an integer, got {got}$"):
+        make_clip(a, bad, b, 0)  # type: ignore[arg-type]
+    with pytest.raises(StimuliError, match=rf"frame index j must be an integer, got {got}$"):
+        make_clip(a, 100, b, bad)  # type: ignore[arg-type]
+    with pytest.raises(StimuliError, match=rf"frame index start must be an integer, got {got}$"):
+        example_walk(a, bad)  # type: ignore[arg-type]
+
+
+def test_numpy_integer_frame_indices_are_accepted(a: Motion, b: Motion) -> None:
+    ref = make_clip(a, 120, b, 40)
+    clip = make_clip(a, np.int64(120), b, np.int32(40))
+    assert np.array_equal(clip.rotations, ref.rotations)
+    assert example_walk(a, np.int64(30)).n_frames == 180
+
+
+@pytest.mark.parametrize("seconds", [1e308, float("nan"), "3"])
+def test_bad_seconds_are_stimuli_errors(a: Motion, b: Motion, seconds: object) -> None:
+    with pytest.raises(StimuliError, match="before_s"):
+        make_clip(a, 100, b, 0, before_s=seconds)  # type: ignore[arg-type]
+    with pytest.raises(StimuliError, match="duration_s"):
+        example_walk(a, 0, duration_s=seconds)  # type: ignore[arg-type]

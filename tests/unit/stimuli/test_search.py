@@ -82,6 +82,30 @@ def test_context_rounding_and_other_rates() -> None:
 
 
 @pytest.mark.parametrize(
+    ("seconds", "fps", "match"),
+    [
+        (1e308, 30.0, r"context_s of 1e\+308 s at 30 fps is too many frames to count"),
+        ("3", 30.0, r"context_s must be a finite number of seconds >= 0, got '3'"),
+        (None, 30.0, r"context_s must be a finite number of seconds >= 0, got None"),
+        (True, 30.0, r"context_s must be a finite number of seconds >= 0, got True"),
+        (float("inf"), 30.0, r"context_s must be a finite number of seconds >= 0, got inf"),
+        (1.0, "30", r"fps must be a positive number, got '30'"),
+        (1.0, float("inf"), r"fps must be a positive number, got inf"),
+    ],
+)
+def test_seconds_to_frames_refuses_non_numbers_and_overflow(
+    seconds: object, fps: object, match: str
+) -> None:
+    with pytest.raises(SearchError, match=match):
+        seconds_to_frames(seconds, fps, "context_s")  # type: ignore[arg-type]
+
+
+def test_seconds_to_frames_accepts_numpy_scalars() -> None:
+    assert seconds_to_frames(np.float32(2.5), np.int64(3)) == 8  # 7.5 rounds half up
+    assert seconds_to_frames(np.float64(1e10), 30.0) == 300_000_000_000
+
+
+@pytest.mark.parametrize(
     ("kwargs", "match"),
     [
         ({"n_a": -1}, r"n_a must be a frame count >= 0, got -1"),
