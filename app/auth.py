@@ -227,10 +227,28 @@ async def _submitted_csrf(request: Request) -> str:
     return ""
 
 
-async def current_experimenter(
-    request: Request, session: SessionDep, settings: SettingsDep
+async def submitted_csrf(request: Request) -> str:
+    """The CSRF token an unsafe request carries (header or form field); "" for safe methods.
+
+    Async and free of database work: it reads the request body, which must happen before
+    the (synchronous, thread-pool) session lookup opens a database transaction.
+    """
+    if request.method in _SAFE_METHODS:
+        return ""
+    return await _submitted_csrf(request)
+
+
+def current_experimenter(
+    submitted: Annotated[str, Depends(submitted_csrf)],
+    request: Request,
+    session: SessionDep,
+    settings: SettingsDep,
 ) -> CurrentUser:
-    """The experimenter behind the session cookie; unsafe methods also need the CSRF token."""
+    """The experimenter behind the session cookie; unsafe methods also need the CSRF token.
+
+    A plain function, so FastAPI runs it (a database read, sometimes a write) in its thread
+    pool instead of on the event loop that serves every participant.
+    """
     token = request.cookies.get(SESSION_COOKIE)
     found = session_for_token(session, settings, token) if token else None
     if found is None:
@@ -240,13 +258,11 @@ async def current_experimenter(
             )
         raise LoginRequiredError("please log in as an experimenter to open this page")
     record, user = found
-    if request.method not in _SAFE_METHODS:
-        submitted = await _submitted_csrf(request)
-        if not submitted or not same_hash(submitted, record.csrf_token):
-            raise CsrfError(
-                "this form's security token is missing or out of date; reload the page and "
-                "try again"
-            )
+    unsafe = request.method not in _SAFE_METHODS
+    if unsafe and (not submitted or not same_hash(submitted, record.csrf_token)):
+        raise CsrfError(
+            "this form's security token is missing or out of date; reload the page and try again"
+        )
     return CurrentUser(user.id, user.username, record.csrf_token)
 
 

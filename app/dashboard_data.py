@@ -18,6 +18,8 @@ from sqlalchemy.orm import Session
 from app.assignment import group_counts
 from app.catalog import get_study
 from app.errors import ConflictError, InvalidResponseError, NotFoundError
+from app.export import reported_status
+from app.flow import Step
 from app.models import (
     Assignment,
     AuditEntry,
@@ -62,13 +64,6 @@ def _iso(value: datetime | None) -> str | None:
     return None if value is None else value.isoformat(timespec="seconds").replace("+00:00", "Z")
 
 
-def status_of(p: Participant, now: datetime, timeout: timedelta) -> str:
-    """``completed``, ``in_progress``, ``abandoned`` (idle past the timeout) or ``excluded``."""
-    if p.status == "in_progress" and p.last_seen_at < now - timeout:
-        return "abandoned"
-    return p.status
-
-
 def enrolment(session: Session, study_id: str, *, now: datetime | None = None) -> dict[str, Any]:
     """The live enrolment numbers of a study (JSON-ready; pilot sessions counted apart)."""
     study, config = get_study(session, study_id)
@@ -82,7 +77,7 @@ def enrolment(session: Session, study_id: str, *, now: datetime | None = None) -
         for p in real:
             if p.group == g.number:
                 counts["started"] += 1
-                counts[status_of(p, now, timeout)] += 1
+                counts[reported_status(p, now, timeout)] += 1
         groups[str(g.number)] = counts
     balance = group_counts(session, study_id, now=now, timeout=timeout)
     completed = sorted(
@@ -151,7 +146,7 @@ def participants(
             "id": p.id,
             "group": p.group,
             "order": p.order,
-            "status": status_of(p, now, timeout),
+            "status": reported_status(p, now, timeout),
             "step": p.step,
             "pilot": p.pilot,
             "started_at": _iso(p.started_at),
@@ -230,7 +225,7 @@ def participant_detail(
         "id": p.id,
         "group": p.group,
         "order": p.order,
-        "status": status_of(p, now, timeout),
+        "status": reported_status(p, now, timeout),
         "step": p.step,
         "pilot": p.pilot,
         "started_at": _iso(p.started_at),
@@ -262,6 +257,8 @@ def exclude_participant(
         raise ConflictError(f"participant {p.id!r} is already excluded", slug="already-excluded")
     previous = p.status
     p.status = "excluded"
+    if p.step != Step.done.value:
+        p.step = Step.excluded.value  # an in-progress session ends here
     p.excluded_at = utcnow()
     p.exclusion_reason = f"excluded by the experimenter: {reason}"
     audit(

@@ -18,11 +18,6 @@ class Base(DeclarativeBase):
     """Declarative base of every ORM model (its metadata is what Alembic compares)."""
 
 
-def is_sqlite(engine: Engine) -> bool:
-    """Whether ``engine`` talks to SQLite."""
-    return engine.dialect.name == "sqlite"
-
-
 def make_engine(settings: Settings) -> Engine:
     """A new engine for ``settings.database_url`` (dispose it when done)."""
     url = make_url(settings.database_url)

@@ -173,10 +173,11 @@ def _iso(value: datetime | None) -> str | None:
 
 
 def response_rows(
-    session: Session, study_id: str, *, include_pilot: bool = False
+    session: Session, study_id: str, *, include_pilot: bool = False, include_excluded: bool = False
 ) -> list[dict[str, Any]]:
     """One row per answered item, columns exactly :data:`RESPONSE_COLUMNS` (pilot sessions
-    left out unless ``include_pilot``)."""
+    and excluded participants' answers left out unless asked for; the ``participants``
+    table still lists the excluded, with their status and reason)."""
     stimuli = {
         s.id: s for s in session.scalars(select(Stimulus).where(Stimulus.study_id == study_id))
     }
@@ -185,6 +186,7 @@ def response_rows(
         .join(Participant, Participant.id == Response.participant_id)
         .where(Participant.study_id == study_id)
         .where(_cohort(include_pilot))
+        .where(true() if include_excluded else Participant.status != "excluded")
         .order_by(Response.answered_at, Response.id)
     ).all()
     out = []
@@ -210,7 +212,8 @@ def response_rows(
     return out
 
 
-def _status(p: Participant, now: datetime, timeout: timedelta) -> str:
+def reported_status(p: Participant, now: datetime, timeout: timedelta) -> str:
+    """``completed``, ``in_progress``, ``abandoned`` (idle past the timeout) or ``excluded``."""
     if p.status == "in_progress" and p.last_seen_at < now - timeout:
         return "abandoned"
     return p.status
@@ -257,7 +260,7 @@ def participant_rows(
             "participant_id": p.id,
             "group": p.group,
             "order": p.order,
-            "status": _status(p, now, timeout),
+            "status": reported_status(p, now, timeout),
             "started_at": _iso(p.started_at),
             "completed_at": _iso(p.completed_at),
             "exclusion_reason": p.exclusion_reason,
@@ -339,23 +342,45 @@ def codebook_markdown(book: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+
+
+def _csv_cell(value: Any) -> Any:
+    """A CSV cell; text a spreadsheet would run as a formula (a participant's user agent
+    starting with ``=``, say) gets a leading apostrophe. Numbers are left as they are."""
+    if value is None:
+        return ""
+    if isinstance(value, str) and value.startswith(_FORMULA_START):
+        return "'" + value
+    return value
+
+
 def _write_csv(path: Path, columns: Iterable[Column], rows: list[dict[str, Any]]) -> None:
     names = [c.name for c in columns]
     with path.open("w", encoding="utf-8", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=names, extrasaction="raise")
         writer.writeheader()
         for row in rows:
-            writer.writerow({k: "" if v is None else v for k, v in row.items()})
+            writer.writerow({k: _csv_cell(v) for k, v in row.items()})
 
 
 def write_export(
-    session: Session, study_id: str, out_dir: Path, fmt: Format, *, include_pilot: bool = False
+    session: Session,
+    study_id: str,
+    out_dir: Path,
+    fmt: Format,
+    *,
+    include_pilot: bool = False,
+    include_excluded: bool = False,
 ) -> list[Path]:
     """Write ``responses``, ``participants`` (CSV or JSON) and the codebook into ``out_dir``
-    (pilot sessions left out unless ``include_pilot``)."""
+    (pilot sessions left out unless ``include_pilot``; the answers of excluded participants
+    left out of ``responses`` unless ``include_excluded``)."""
     study, config = get_study(session, study_id)
     out_dir.mkdir(parents=True, exist_ok=True)
-    responses = response_rows(session, study_id, include_pilot=include_pilot)
+    responses = response_rows(
+        session, study_id, include_pilot=include_pilot, include_excluded=include_excluded
+    )
     participants = participant_rows(session, study_id, include_pilot=include_pilot)
     written = []
     if fmt == "csv":

@@ -5,14 +5,27 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from collections.abc import Mapping
 from typing import Any
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.errors import ConflictError
+from app.errors import ConflictError, InvalidResponseError
 from app.models import IdempotencyRecord
+
+KEY_RE = re.compile(r"^[A-Za-z0-9_.:-]{8,128}$")
+
+
+def checked_key(key: str | None, *, field: str = "Idempotency-Key") -> str | None:
+    """``key`` if it is a well-formed idempotency key (or None); InvalidResponseError if not."""
+    if key is not None and not KEY_RE.match(key):
+        raise InvalidResponseError(
+            "the idempotency key must be 8-128 characters of letters, digits or _.:-",
+            errors=[{"field": field, "message": "malformed", "given": key[:200]}],
+        )
+    return key
 
 
 def request_digest(payload: Mapping[str, Any]) -> str:

@@ -120,7 +120,7 @@ def enrol(
                 )
             if existing.status == "excluded":
                 raise ConflictError(
-                    "this participant id has already taken part (screening ended the session)",
+                    "this participant id has already taken part (the session was ended early)",
                     slug="already-excluded",
                 )
             if current is not None and current.id == existing.id:
@@ -188,7 +188,7 @@ def _enter(participant: Participant, step: Step, now: datetime) -> None:
     participant.step = step.value
     participant.step_entered_at = now
     participant.last_seen_at = now
-    if step is Step.done:
+    if step is Step.done and participant.status != "excluded":
         participant.status = "completed"
         participant.completed_at = now
 

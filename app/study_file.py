@@ -35,7 +35,8 @@ class ConsentPage(Page):
 class ScreeningQuestion(_Strict):
     id: Slug
     text: str = Field(min_length=1)
-    options: list[str] = Field(min_length=2)
+    # screening_answers.answer is VARCHAR(64)
+    options: list[Annotated[str, Field(min_length=1, max_length=64)]] = Field(min_length=2)
     exclude_if: list[str] = Field(default_factory=list)
 
     @model_validator(mode="after")
@@ -102,7 +103,7 @@ class StudyConfig(_Strict):
     """A validated study file (SPEC §3): everything the participant flow needs."""
 
     id: Slug
-    title: str = Field(min_length=1)
+    title: str = Field(min_length=1, max_length=200)  # studies.title is VARCHAR(200)
     contact: str = Field(min_length=1)
     replays_allowed: bool = False
     abandonment_timeout_minutes: float = Field(default=30.0, gt=0.0)

@@ -29,7 +29,6 @@ from app.schema import upgrade_database
 from app.security import TOKEN_COOKIE
 from app.seeding import seed_study
 from app.settings import Settings
-from app.stimulus_set import CLIP_NAMES, StimulusSet
 from app.study_file import StudyConfig, load_study
 
 with warnings.catch_warnings():
@@ -37,33 +36,10 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     from fastapi.testclient import TestClient
 
+from fake_clips import CLIP_FRAMES, fake_stimulus_set
+
 ROOT = Path(__file__).resolve().parent.parent
 TEST_SECRET = "test-secret-0123456789abcdef0123456789"
-CLIP_FRAMES = 6
-
-
-def fake_stimulus_set(config: StudyConfig, clip_ids: Mapping[str, str]) -> StimulusSet:
-    """Tiny valid player clips (two points, one bone) standing in for the motion library."""
-    clips: dict[str, dict[str, Any]] = {}
-    for name in CLIP_NAMES:
-        frames = [[0.1 * k, 0.9, 0.0, 0.1 * k, 1.7, 0.0] for k in range(CLIP_FRAMES)]
-        clips[name] = {
-            "format": "transition-study/player-clip",
-            "version": 1,
-            "clip_id": clip_ids[name],
-            "fps": 30.0,
-            "n_frames": CLIP_FRAMES,
-            "duration_s": CLIP_FRAMES / 30.0,
-            "units": "m",
-            "up_axis": "y",
-            "points": ["Hips", "Head_end"],
-            "bones": [[0, 1]],
-            "bone_radius_m": [0.05],
-            "frames": frames,
-            "bounds": {"min": [0.0, 0.9, 0.0], "max": [0.5, 1.7, 0.0]},
-        }
-    details = {n: {"i": 90, "j": 200} for n in CLIP_NAMES}
-    return StimulusSet(clips=clips, details=details, manifest={"generator": "tests"})
 
 
 def prepare_database(settings: Settings) -> StudyConfig:

@@ -31,6 +31,12 @@ def register(subparsers: Any) -> None:
     parser.add_argument(
         "--include-pilot", action="store_true", help="include pilot sessions (left out by default)"
     )
+    parser.add_argument(
+        "--include-excluded",
+        action="store_true",
+        help="keep the answers of excluded participants in responses (left out by default; "
+        "participants always lists them with their status)",
+    )
     parser.set_defaults(handler=export)
 
 
@@ -51,7 +57,12 @@ def export(args: argparse.Namespace) -> int:
                 study_id = ids[0]
             try:
                 paths = write_export(
-                    session, study_id, args.out_dir, args.fmt, include_pilot=args.include_pilot
+                    session,
+                    study_id,
+                    args.out_dir,
+                    args.fmt,
+                    include_pilot=args.include_pilot,
+                    include_excluded=args.include_excluded,
                 )
             except NotFoundError as exc:
                 sys.stderr.write(f"transition-study export: {exc.detail}\n")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 from typing import Annotated
 
 from fastapi import APIRouter, Header, Request
@@ -12,24 +11,18 @@ from app.catalog import get_study
 from app.deps import CurrentParticipant, SessionDep, SettingsDep
 from app.errors import ForbiddenError, InvalidResponseError, NotFoundError
 from app.flow import Step
+from app.idempotency import checked_key
 from app.models import Participant
 from app.participation import record_playback, visible_stimulus
 from app.responses import save_responses
 from app.schemas import PlaybackIn, PlaybackOut, ResponsesIn, ResponsesOut
 
 router = APIRouter(prefix="/api", tags=["api"])
-_KEY_RE = re.compile(r"^[A-Za-z0-9_.:-]{8,128}$")
 KeyHeader = Annotated[str | None, Header(alias="Idempotency-Key")]
 
 
 def _key(header: str | None, field: str | None) -> str | None:
-    key = header if header is not None else field
-    if key is not None and not _KEY_RE.match(key):
-        raise InvalidResponseError(
-            "the idempotency key must be 8-128 characters of letters, digits or _.:-",
-            errors=[{"field": "Idempotency-Key", "message": "malformed", "given": key}],
-        )
-    return key
+    return checked_key(header if header is not None else field)
 
 
 def _same_participant(participant: Participant, claimed: str | None) -> None:

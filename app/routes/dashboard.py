@@ -10,6 +10,7 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
+from starlette.concurrency import run_in_threadpool
 
 from app import dashboard_data as data
 from app.auth import (
@@ -189,8 +190,15 @@ async def create_study(
         return _index_error(request, user, session, "choose a study file (TOML) to upload")
     builder = getattr(request.app.state, "stimulus_builder", None)
     try:
-        study, _ = data.create_study(
-            session, settings, text, actor=user.username, filename=filename, builder=builder
+        # generating the stimuli takes seconds: off the event loop that serves participants
+        study, _ = await run_in_threadpool(
+            data.create_study,
+            session,
+            settings,
+            text,
+            actor=user.username,
+            filename=filename,
+            builder=builder,
         )
     except AppError as exc:
         session.rollback()
@@ -222,7 +230,6 @@ def show_study(
         study=study,
         config=config,
         numbers=numbers,
-        numbers_json=json.dumps(numbers),
     )
 
 

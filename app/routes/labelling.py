@@ -7,6 +7,7 @@ from typing import Any
 
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
+from starlette.concurrency import run_in_threadpool
 
 from app import labelling_service as svc
 from app.auth import CurrentExperimenter, current_experimenter
@@ -65,8 +66,14 @@ async def upload_motion(
     for upload in files:
         blob = await upload.read()
         try:
-            row = svc.add_motion(
-                session, settings, upload.filename or "upload.bvh", blob, actor=user.username
+            # parsing and storing a BVH file: off the event loop that serves participants
+            row = await run_in_threadpool(
+                svc.add_motion,
+                session,
+                settings,
+                upload.filename or "upload.bvh",
+                blob,
+                actor=user.username,
             )
         except AppError as exc:
             session.rollback()

@@ -16,6 +16,7 @@ from app.catalog import get_study
 from app.deps import CurrentParticipant, SessionDep, SettingsDep, raw_token
 from app.errors import InvalidResponseError, NotFoundError
 from app.flow import CLIP_STEPS, FLOW, QUESTION_STEPS, Step, parse_step
+from app.idempotency import checked_key
 from app.models import Participant
 from app.participation import (
     complete_playbacks,
@@ -188,9 +189,12 @@ def submit_step(
     study_id: str,
     step_name: str,
     request: Request,
+    # the form first: FastAPI solves dependencies in order, and the participant dependency
+    # locks the participant (on SQLite the whole database) until the request ends, so a
+    # client sending its body slowly must not hold that lock while it does
+    form: FormDep,
     participant: CurrentParticipant,
     session: SessionDep,
-    form: FormDep,
 ) -> Response:
     """Submit the current step's form, then redirect to the following step."""
     step = _known_step(step_name)
@@ -211,7 +215,8 @@ def submit_step(
         submit_clip(session, participant)
     elif step in QUESTION_STEPS:
         answers = _answers_from_form(config, step, form)
-        key = form.get("idempotency_key") or secrets.token_urlsafe(18)
+        key = checked_key(form.get("idempotency_key"), field="idempotency_key")
+        key = key or secrets.token_urlsafe(18)
         save_responses(
             session,
             participant,
@@ -226,9 +231,16 @@ def submit_step(
     return _see_other(_step_url(request, study_id, current_step(participant)))
 
 
+def _whole_number(value: str | None) -> int | None:
+    """``value`` as an int when it is ASCII digits only (``"²".isdigit()`` is true), else None."""
+    if value is None or not (value.isascii() and value.isdigit()):
+        return None
+    return int(value)
+
+
 def _int_field(form: dict[str, str], name: str) -> int:
     value = form.get(name, "")
-    if not value.isdigit():
+    if _whole_number(value) is None:
         raise InvalidResponseError(
             f"form field {name!r} must be a whole number",
             errors=[{"field": name, "message": "not a whole number", "given": value}],
@@ -237,20 +249,25 @@ def _int_field(form: dict[str, str], name: str) -> int:
 
 
 def _answers_from_form(config: StudyConfig, step: Step, form: dict[str, str]) -> list[AnswerIn]:
-    answers, errors = [], []
+    answers: list[AnswerIn] = []
+    errors: list[dict[str, str | None]] = []
     for item in items_for(config, step):
         value = form.get(item.id)
-        rt = form.get(f"rt_{item.id}")
+        rating = _whole_number(value)
+        rt = form.get(f"rt_{item.id}") or None  # filled in by study.js; absent without JS
+        rt_ms = _whole_number(rt)
+        if rt is not None and rt_ms is None:
+            errors.append({"field": f"rt_{item.id}", "message": "not a time in ms", "given": rt})
+            continue
         try:
             answers.append(
-                AnswerIn(
-                    item_id=item.id,
-                    rating_raw=int(value) if value is not None and value.isdigit() else -1,
-                    rt_ms=int(rt) if rt is not None and rt.isdigit() else None,
-                )
+                AnswerIn(item_id=item.id, rating_raw=-1 if rating is None else rating, rt_ms=rt_ms)
             )
         except ValidationError:
-            errors.append({"field": item.id, "message": "choose one of 0-4", "given": value})
+            if rating is not None and 0 <= rating <= 4:  # then the time is out of range
+                errors.append({"field": f"rt_{item.id}", "message": "out of range", "given": rt})
+            else:
+                errors.append({"field": item.id, "message": "choose one of 0-4", "given": value})
     if errors:
         raise InvalidResponseError(
             "please answer every question with one of the five options",

@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from conftest import CLIP_FRAMES, Bot, fake_stimulus_set
 from experimenter_support import PASSWORD, Session, add_user, login_form
+from fake_clips import CLIP_FRAMES, fake_stimulus_set
 from fastapi.testclient import TestClient
 from sqlalchemy import func, select
 
@@ -24,6 +24,7 @@ from app.export import write_export
 from app.models import AuditEntry, Participant, Response
 from app.settings import Settings, get_settings
 
+Bot = Any  # tests/conftest.py's scripted participant (the `bot` fixture)
 DEMO_TOML = Path(__file__).resolve().parents[2] / "app" / "studies" / "demo.toml"
 
 
@@ -186,6 +187,36 @@ def test_exclude_marks_the_participant_and_is_logged(
     assert "answered in 3 seconds" in row["exclusion_reason"]
     assert _db_count(seeded, AuditEntry, AuditEntry.action == "exclude") == 1
     assert "answered in 3 seconds" in exp.get("/dashboard/audit").text
+
+
+def test_excluding_mid_study_ends_the_session_and_its_answers_leave_the_responses(
+    exp: Session, bot: Callable[[], Bot], seeded: Settings
+) -> None:
+    _complete(bot, "kept")
+    b = bot()
+    b.start(participant="mid-study")
+    b.advance_to("questionnaire_2")  # questionnaire 1 answered
+    engine = make_engine(seeded)
+    with make_sessionmaker(engine)() as db:
+        pid = db.scalars(select(Participant.id).where(Participant.status == "in_progress")).one()
+    engine.dispose()
+    url = f"/dashboard/studies/demo/participants/{pid}/exclude"
+    assert exp.post(url, {"reason": "watched with the sound off"}).status_code == 303
+    # the participant's next request lands on the end page; finishing is no longer possible
+    assert b.current_step() == "excluded"
+    page = b.get("/s/demo/questionnaire_2")
+    assert page.status_code == 303
+    assert page.headers["location"].endswith("/excluded")
+    assert "study team has ended this session" in b.get("/s/demo/excluded").text
+    zipped = _zip(exp)
+    statuses = {
+        r["participant_id"]: r["status"]
+        for r in csv.DictReader(io.StringIO(zipped["participants.csv"]))
+    }
+    assert statuses[pid] == "excluded"
+    responders = {r["participant_id"] for r in csv.DictReader(io.StringIO(zipped["responses.csv"]))}
+    assert pid not in responders, "an excluded participant's answers must not reach the analysis"
+    assert len(responders) == 1
 
 
 def test_withdraw_deletes_the_data_logs_it_and_exports_respect_it(

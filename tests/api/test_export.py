@@ -113,3 +113,29 @@ def test_export_of_an_unknown_study_fails_clearly(
     finally:
         get_settings.cache_clear()
     assert "there is no study 'nope'" in capsys.readouterr().err
+
+
+def test_csv_cells_that_a_spreadsheet_would_run_are_defused(
+    seeded: Settings,
+    make_bot: Callable[[Any], Any],
+    app_client: Callable[[Settings], Any],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    with app_client(seeded) as client:
+        # the user agent is taken from the arrival request's header
+        client.headers["user-agent"] = '=HYPERLINK("http://example.org","x")'
+        b = make_bot(client)
+        b.start(participant="formula")
+    monkeypatch.setenv("TS_DATABASE_URL", seeded.database_url)
+    monkeypatch.setenv("TS_DATA_DIR", str(seeded.data_dir))
+    monkeypatch.setenv("TS_SECRET_KEY", seeded.secret_key.get_secret_value())
+    get_settings.cache_clear()
+    try:
+        assert main(["export", "--format", "csv", str(tmp_path / "out")]) == 0
+    finally:
+        get_settings.cache_clear()
+    text = (tmp_path / "out" / "participants.csv").read_text(encoding="utf-8")
+    rows = list(csv.DictReader(text.splitlines()))
+    agents = [v for r in rows for k, v in r.items() if "user_agent" in k and v]
+    assert agents == ['\'=HYPERLINK("http://example.org","x")']

@@ -6,6 +6,8 @@ import re
 from collections.abc import Callable
 from typing import Any
 
+import pytest
+
 
 def test_full_run_reaches_completion_code(
     bot: Callable[[], Any], counts: Callable[[], dict[str, int]]
@@ -272,3 +274,46 @@ def test_questionnaire_form_without_javascript(
     big = b.post_form("questionnaire_1", {"quality": "1" * 70_000})
     assert big.status_code == 413
     assert "PAYLOAD_TOO_LARGE" in big.text
+
+
+@pytest.mark.parametrize(
+    "fields",
+    [
+        {"quality": "²", "natural": "3", "realistic": "2", "noticeable": "0"},  # "²".isdigit()
+        {"quality": "4", "natural": "3", "realistic": "2", "noticeable": "0", "rt_quality": "¹"},
+        {"quality": "4", "natural": "3", "realistic": "2", "noticeable": "0", "rt_natural": "-5"},
+        {
+            "quality": "4",
+            "natural": "3",
+            "realistic": "2",
+            "noticeable": "0",
+            "idempotency_key": "k" * 200,
+        },
+        {
+            "quality": "4",
+            "natural": "3",
+            "realistic": "2",
+            "noticeable": "0",
+            "idempotency_key": "bad key!",
+        },
+    ],
+    ids=["superscript-rating", "superscript-rt", "negative-rt", "long-key", "bad-key-chars"],
+)
+def test_odd_form_values_are_clear_422s_that_change_nothing(
+    bot: Callable[[], Any], counts: Callable[[], dict[str, int]], fields: dict[str, str]
+) -> None:
+    b = bot()
+    b.start()
+    b.advance_to("questionnaire_1")
+    before = counts()
+    resp = b.post_form("questionnaire_1", fields)
+    assert resp.status_code == 422, resp.text
+    assert counts() == before
+    assert b.current_step() == "questionnaire_1"
+
+
+def test_superscript_instruction_page_is_a_422(bot: Callable[[], Any]) -> None:
+    b = bot()
+    b.start()
+    b.advance_to("instructions")
+    assert b.post_form("instructions", {"page": "²"}).status_code == 422

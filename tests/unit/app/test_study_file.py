@@ -51,6 +51,11 @@ def test_demo_is_the_paper_protocol() -> None:
         (lambda d: d["pairs"].append(dict(d["pairs"][0])), "pairs: List should have at most 1"),
         (lambda d: d["items"].append(dict(d["items"][0])), "repeated: ['quality']"),
         (lambda d: d.update(colour="red"), "colour: Extra inputs are not permitted"),
+        (lambda d: d.update(title="t" * 201), "title: String should have at most 200"),
+        (
+            lambda d: d["screening"][0].update(options=["yes", "n" * 65], exclude_if=["yes"]),
+            "screening.0.options.1: String should have at most 64",
+        ),
         (
             lambda d: d.update(items=[i for i in d["items"] if i["kind"] == "rating"]),
             "one 'rating' and one 'comparison'",

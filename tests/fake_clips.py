@@ -1,0 +1,37 @@
+"""Hand-made player clips standing in for the motion library in the app tests (a unique
+module name, so test modules can import it; ``from conftest import`` is ambiguous when
+several conftest.py files are loaded)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from app.stimulus_set import CLIP_NAMES, StimulusSet
+from app.study_file import StudyConfig
+
+CLIP_FRAMES = 6
+
+
+def fake_stimulus_set(config: StudyConfig, clip_ids: Mapping[str, str]) -> StimulusSet:
+    """Tiny valid player clips (two points, one bone) standing in for the motion library."""
+    clips: dict[str, dict[str, Any]] = {}
+    for name in CLIP_NAMES:
+        frames = [[0.1 * k, 0.9, 0.0, 0.1 * k, 1.7, 0.0] for k in range(CLIP_FRAMES)]
+        clips[name] = {
+            "format": "transition-study/player-clip",
+            "version": 1,
+            "clip_id": clip_ids[name],
+            "fps": 30.0,
+            "n_frames": CLIP_FRAMES,
+            "duration_s": CLIP_FRAMES / 30.0,
+            "units": "m",
+            "up_axis": "y",
+            "points": ["Hips", "Head_end"],
+            "bones": [[0, 1]],
+            "bone_radius_m": [0.05],
+            "frames": frames,
+            "bounds": {"min": [0.0, 0.9, 0.0], "max": [0.5, 1.7, 0.0]},
+        }
+    details = {n: {"i": 90, "j": 200} for n in CLIP_NAMES}
+    return StimulusSet(clips=clips, details=details, manifest={"generator": "tests"})
