@@ -37,9 +37,11 @@ on the Bandai dance (original weights) the pose part of ``D`` stays below 9 whil
 swings (15-25 rad/s) push a per-second velocity part into the thousands. The paper's range
 (0.0993 ... 20.07 for two 10 s dance clips at 30 fps) and its finding that ``nu`` from 0 to 100
 hardly matters fit velocities per frame, and so does Lee et al.'s use of frame differences;
-with them the two 10 s Bandai dance clips give 0.25 ... 8.9. Per-second velocities are the
-same cost with ``nu * fps**2`` in place of ``nu``; as all the project's motions are resampled to
-30 fps (the paper's rate), ``nu`` means the same thing for every clip.
+with them two 10 s excerpts of the Bandai dance (``dataset-1_dance-short_normal_001.bvh``,
+frames 400-699 against frames 1000-1299, original weights, ``nu = 1``) give 0.26 ... 7.70.
+Per-second velocities are the same cost with ``nu * fps**2`` in place of ``nu``; as all the
+project's motions are resampled to 30 fps (the paper's rate), ``nu`` means the same thing for
+every clip.
 
 Root terms. By default (``floor_aligned=True``) the root is compared in the floor-aligned
 frame, because the stimuli translate B on the floor and turn it about the vertical so that root
@@ -341,8 +343,9 @@ def frame_features(
     Returns
     -------
     FrameFeatures
-        Root position ``(N, 3)`` m, root velocity ``(N, 3)`` m/s, joint rotations
-        ``(N, K, 4)`` and angular velocities ``(N, K, 3)`` rad/s.
+        Root position ``(N, 3)`` m, root velocity ``(N, 3)`` metres per frame, joint
+        rotations ``(N, K, 4)`` and angular velocities ``(N, K, 3)`` radians per frame (see
+        the module docstring: velocities are per frame, not per second).
     """
     if not isinstance(motion, Motion):
         raise ShapeError(f"motion must be a stimuli.Motion, got {type(motion).__name__}")
@@ -410,8 +413,9 @@ class _Prepared:
     quat_bt: npt.NDArray[Any]  # (K, 4, M)
     omega_bt: npt.NDArray[Any]  # (K, 3, M)
     w: npt.NDArray[Any]  # (K,)
-    consts: npt.NDArray[Any]  # polynomial coefficients (highest first), then 1.0: (9,) for the
-    # float32 arccos^2 polynomial, (18,) for the float64 chord polynomial
+    # float32: (11,) = G's 9 coefficients (highest first), then 2.0 (the largest squared
+    # chord) and 4.0; float64: (18,) = the 17 chord-polynomial coefficients, then 1.0
+    consts: npt.NDArray[Any]
 
     @property
     def n(self) -> int:

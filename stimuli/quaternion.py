@@ -8,12 +8,16 @@ name        shape         meaning                                               
 ``q``       ``(..., 4)``  unit quaternion in **w, x, y, z** order; ``q`` and     --
                           ``-q`` are the same rotation
 ``p``       ``(..., 3)``  position                                               metres
-``v``       ``(..., 3)``  linear velocity                                        m/s
-``omega``   ``(..., 3)``  angular velocity                                       rad/s
+``v``       ``(..., 3)``  linear velocity (the cost: per frame, see below)       m/s
+``omega``   ``(..., 3)``  angular velocity (the cost: per frame, see below)      rad/s
 ``angles``  ``(..., 3)``  Euler angles in the order of ``order``                 radians
 ``D``       ``(N, M)``    cost matrix, ``D[i, j]`` from frame i to frame j       see cost
 ``i, j``    int           0-based frame indices                                  frames
 ==========  ============  =====================================================  ==========
+
+Velocities are per second here (:func:`angular_velocity` takes ``fps``); the transition cost
+(:mod:`stimuli.cost`) uses per-frame velocities instead, metres and radians per frame (it calls
+:func:`angular_velocity` with ``fps=1``).
 
 Euler orders follow :class:`scipy.spatial.transform.Rotation`: upper case (``"ZXY"``) is
 intrinsic, ``R = Rz(a0) @ Rx(a1) @ Ry(a2)``, which is what a BVH channel list

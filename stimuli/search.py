@@ -155,7 +155,7 @@ def _no_admissible(a: Motion, b: Motion, context_s: float, min_gap_s: float, sam
         else f"{a.n_frames} frames ({a.duration_s:.2f} s) and {b.n_frames} frames "
         f"({b.duration_s:.2f} s)"
     )
-    need = f"A needs more than {c} frames before i and B at least {c} frames from j"
+    need = f"A needs at least {c} frames before i and B at least {c} frames from j"
     gap = f", with |i - j| >= {min_gap_s:g} s" if same else ""
     return (
         f"no admissible transition: {what} have {lengths} at {a.fps:g} fps; {need} "

@@ -154,6 +154,17 @@ def test_dance_matrix_structure(dance: Motion) -> None:
     assert near < 0.2 * far
 
 
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_dance_excerpts_cost_range_in_the_docs(dance: Motion, dtype: type) -> None:
+    """The figure README.md and stimuli/cost.py quote: frames 400-699 against 1000-1299 of
+    the Bandai dance, original weights, nu = 1, range 0.26 ... 7.70 (per-frame velocities)."""
+    assert dance.fps == 30.0
+    d = stimuli.cost_matrix(dance[400:700], dance[1000:1300], weights=ORIGINAL, dtype=dtype)
+    assert d.shape == (300, 300)
+    assert round(float(d.min()), 2) == 0.26
+    assert round(float(d.max()), 2) == 7.70
+
+
 # every file of ../shared/mocap, by name (the list the README of ../shared/mocap gives)
 EVERY_FILE = [
     "cmu_60_01_salsa_scaled.bvh",

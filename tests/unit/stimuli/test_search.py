@@ -214,7 +214,7 @@ def test_no_admissible_transition_is_a_clear_error() -> None:
     with pytest.raises(
         SearchError,
         match=r"no admissible transition: motion 'short' have 80 frames \(2\.67 s\) at 30 fps; "
-        r"A needs more than 90 frames before i and B at least 90 frames from j "
+        r"A needs at least 90 frames before i and B at least 90 frames from j "
         r"\(3 s of context each side, with \|i - j\| >= 1 s\)",
     ):
         optimal_transition(short)
