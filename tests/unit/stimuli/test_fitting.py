@@ -61,7 +61,15 @@ def test_fit_equals_scipy_nnls_on_the_same_system(motions) -> None:
     assert all(w >= 0.0 for w in fit.weights.weights.values())
     assert set(fit.zeroed) == {g for g in fit.design.groups if fit.raw[g] == 0.0}
     assert fit.weights.provenance["n_labels"] == len(labels)
-    assert "hip" in fit.table() or "zeroed" in fit.table()
+    # the table lists exactly the groups with weight > 0 (with their weights), then the zeroed
+    lines = fit.table().splitlines()
+    assert lines[0].startswith("joint group")
+    rows = {line.split()[0]: float(line.split()[1]) for line in lines[1:-1]}
+    positive = {g: w for g, w in fit.weights.weights.items() if w > 0.0}
+    assert list(rows) == [g for g in fit.design.groups if g in positive]
+    assert rows == pytest.approx(positive, abs=5e-5)
+    assert fit.zeroed, "the fixture's fit should zero some group, or the last line is untested"
+    assert lines[-1] == "zeroed: " + ", ".join(fit.zeroed)
 
 
 def test_planted_weights_are_recovered(motions) -> None:
