@@ -17,6 +17,22 @@ from stimuli.motion import Motion
 FloatArray = npt.NDArray[np.float64]
 
 
+def body_joints(motion: Motion) -> list[int]:
+    """The figure's joints: the root joint (pelvis, :attr:`Motion.root_index`) and its
+    descendants, root first, then in skeleton order.
+
+    Joints above the pelvis or in other branches, such as a static holder (Bandai's
+    ``joint_Root``), are left out.
+    """
+    body = [motion.root_index]
+    inside = {motion.root_index}
+    for k, parent in enumerate(motion.skeleton.parents):  # every parent precedes its children
+        if parent in inside and k not in inside:
+            body.append(k)
+            inside.add(k)
+    return body
+
+
 def joint_speed(motion: Motion) -> FloatArray:
     """Mean world-space joint speed per frame ``(N,)``, m/s (forward differences).
 
@@ -26,10 +42,7 @@ def joint_speed(motion: Motion) -> FloatArray:
     if motion.n_frames < 2:
         return np.zeros(motion.n_frames)
     pos = motion.world_positions()
-    body = [motion.root_index]
-    for k, parent in enumerate(motion.skeleton.parents):
-        if parent in body and k not in body:
-            body.append(k)
+    body = body_joints(motion)
     step = np.linalg.norm(np.diff(pos[:, body], axis=0), axis=-1).mean(axis=1) * motion.fps
     return np.concatenate([step, step[-1:]])
 

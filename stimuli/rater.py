@@ -21,6 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from stimuli import quaternion as quat
+from stimuli.activity import body_joints
 from stimuli.errors import StimuliError
 from stimuli.labels import Label, LabelledTransition
 from stimuli.motion import Motion
@@ -44,18 +45,9 @@ class RaterThresholds:
     window_frames: int = 2
 
 
-def _body_joints(m: Motion) -> list[int]:
-    # the root joint and its descendants: not a static holder above it (Bandai's joint_Root)
-    keep = [m.root_index]
-    for k, parent in enumerate(m.skeleton.parents):
-        if parent in keep[:] and k not in keep:
-            keep.append(k)
-    return keep
-
-
 def _frames_points(m: Motion, frames: npt.NDArray[np.int64]) -> FloatArray:
     pos, _ = m[int(frames.min()) : int(frames.max()) + 1].world_transforms()
-    out: FloatArray = pos[frames - frames.min()][:, _body_joints(m)]
+    out: FloatArray = pos[frames - frames.min()][:, body_joints(m)]
     return out
 
 

@@ -4,9 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from numpy.testing import assert_allclose
 
-from stimuli.activity import active_span, joint_speed, trim_idle
+from stimuli import quaternion as quat
+from stimuli.activity import active_span, body_joints, joint_speed, trim_idle
 from stimuli.errors import StimuliError
+from stimuli.motion import Motion
+from stimuli.rater import visual_jump
+from stimuli.skeleton import Skeleton
 from stimuli.synthetic import synthetic_motion
 
 
@@ -54,3 +59,55 @@ def test_still_motion_is_a_clear_error() -> None:
         active_span(still)
     with pytest.raises(StimuliError, match="min_speed_mps must be >= 0"):
         active_span(walk, min_speed_mps=-1.0)
+
+
+def _holder_and_prop(n: int = 60) -> Motion:
+    """A static holder above the pelvis, a prop (with a tip) hanging off it, and a leg."""
+    rot6 = ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
+    rot3 = ("Zrotation", "Xrotation", "Yrotation")
+    skel = Skeleton(
+        names=("holder", "Hips", "prop", "UpperLeg_L", "LowerLeg_L", "prop_tip"),
+        parents=(-1, 0, 0, 1, 3, 2),
+        offsets=np.array(
+            [[0, 0, 0], [0, 0.9, 0], [1, 0, 0], [0.1, 0, 0], [0, -0.45, 0], [0.5, 0, 0]], float
+        ),
+        channels=(rot6, rot6, rot3, rot3, rot3, rot3),
+    )
+    t = np.broadcast_to(skel.offsets, (n, 6, 3)).copy()
+    t[:, 1, 2] = np.arange(n) / 30.0  # the pelvis walks along +Z at 1 m/s
+    r = quat.identity((n, 6))
+    return Motion(skel, t, r, fps=30.0, name="holder")
+
+
+def _descendants_oracle(m: Motion) -> set[int]:
+    def ancestors(k: int) -> list[int]:
+        out = [k]
+        while m.skeleton.parents[out[-1]] >= 0:
+            out.append(m.skeleton.parents[out[-1]])
+        return out
+
+    return {k for k in range(m.n_joints) if m.root_index in ancestors(k)}
+
+
+def test_body_joints_are_the_pelvis_and_its_descendants() -> None:
+    m = _holder_and_prop()
+    assert m.root_index == 1
+    assert body_joints(m) == [1, 3, 4]
+    assert set(body_joints(m)) == _descendants_oracle(m)
+    walk = synthetic_motion("walk", seed=3, duration_s=1.0)
+    assert body_joints(walk)[0] == walk.root_index
+    assert sorted(body_joints(walk)) == sorted(_descendants_oracle(walk))
+
+
+def test_joint_speed_and_rater_ignore_joints_outside_the_body() -> None:
+    m = _holder_and_prop()
+    spin = m.rotations.copy()  # swing the prop about wildly: not part of the figure
+    spin[:, 2] = quat.from_axis_angle(np.array([0.0, 1.0, 0.0]), np.arange(m.n_frames) * 0.7)
+    swung = m.with_frames(m.translations, spin)
+    tip_step = np.diff(swung.world_positions()[:, 5], axis=0)
+    assert np.linalg.norm(tip_step, axis=-1).min() > 0.1  # the tip does move
+    assert_allclose(joint_speed(swung), joint_speed(m), rtol=0, atol=1e-12)
+    assert_allclose(joint_speed(m), 1.0, rtol=1e-9, atol=0)  # every body joint moves at 1 m/s
+    assert visual_jump(swung, 30, swung, 20) == pytest.approx(
+        visual_jump(m, 30, m, 20), rel=0, abs=1e-12
+    )
