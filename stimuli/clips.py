@@ -45,9 +45,14 @@ class Blend:
         alpha = s                                      # ease="linear"
         alpha = 3 s^2 - 2 s^3                          # ease="ease-in-out" (smoothstep)
 
-    Every joint's translation (including the root's world position) is ``(1 - alpha) A +
-    alpha B``; rotations use ``slerp(A, B, alpha)`` for ``kind="slerp"`` or the normalised
-    linear interpolation of sign-aligned quaternions for ``kind="linear"``. Outside the
+    Every joint's local translation is ``(1 - alpha) A + alpha B``; local rotations use
+    ``slerp(A, B, alpha)`` for ``kind="slerp"`` or the normalised linear interpolation of
+    sign-aligned quaternions for ``kind="linear"``. When the pelvis is the skeleton's root the
+    pelvis's world position is therefore the linear blend too; when a holder joint sits above
+    it (the Bandai ``joint_Root``, which carries the floor alignment), the holder's rotation is
+    slerped, so the pelvis moves on an arc and may stray from the straight blend by up to a
+    few tens of centimetres when the two headings differ (about 0.19 m for 7.5 degrees on the
+    Bandai walks). Outside the
     window the clip is exactly A (before) or the aligned B (after). A needs ``h`` frames after
     ``i`` and B ``h`` frames before ``j``.
 
