@@ -384,10 +384,15 @@ def test_device_pixel_ratio_and_resizing(walk_site: PlayerSite, artifacts: Path)
     image.save(artifacts / "player-dpr2-narrow.png")
     assert_figure_in_frame(image, "dpr 2, narrow")
     page.set_viewport_size({"width": 1000, "height": 700})
+    # layout (clientWidth) changes first; the player resizes its backing store on the next
+    # resize callback, so wait for both rather than reading the width in between
     page.wait_for_function(
-        "() => document.getElementById('player').clientWidth === 640", polling=50, timeout=5000
+        "() => { const c = document.getElementById('player');"
+        " return c.clientWidth === 640 && c.width === 1280; }",
+        polling=50,
+        timeout=5000,
     )
-    assert page.evaluate("document.getElementById('player').width") == 1280
+    assert page.evaluate("document.getElementById('player').height") == 800
 
 
 def test_a_pixel_ratio_change_alone_resizes_the_backing_store(walk_site: PlayerSite) -> None:
