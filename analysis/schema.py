@@ -227,6 +227,20 @@ def validate_responses(df: pd.DataFrame, *, require_complete: bool = True) -> pd
             f"{int(mismatch.sum())} rating row(s) whose cost_function does not follow from order "
             f"and position, e.g. {example}; original_first shows 'original' at position 1"
         )
+    # SPEC §6: per-sequence ratings are as answered; comparisons are coded optimized relative
+    # to original, so for the optimized-first group (which answered "second vs first" about
+    # original vs optimized) rating = 4 - rating_raw. An export that forgot to recode is refused.
+    recoded = (out["item_kind"] == "comparison") & (out["order"] == "optimized_first")
+    coded = out["rating_raw"].where(~recoded, RATING_MIN + RATING_MAX - out["rating_raw"])
+    miscoded = out["rating"] != coded
+    if miscoded.any():
+        cols = ["participant_id", "item_id", "order", "rating", "rating_raw"]
+        first_wrong = out.loc[miscoded, cols].iloc[0].to_dict()
+        raise SchemaError(
+            f"{int(miscoded.sum())} row(s) whose rating does not follow from rating_raw, e.g. "
+            f"{first_wrong}; ratings and original_first comparisons keep rating_raw, "
+            "optimized_first comparisons are recoded as 4 - rating_raw"
+        )
     for col in ("position", "cost_function", "stimulus_id"):
         filled = ~comp[col].isna() & (comp[col].astype(str) != "")
         if filled.any():

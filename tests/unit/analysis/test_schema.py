@@ -237,3 +237,23 @@ def test_json_that_is_not_a_list_of_objects(tmp_path: Path, text: str, got: str)
     path.write_text(text, encoding="utf-8")
     with pytest.raises(AnalysisError, match=r"r\.json' must hold a JSON array of objects.*" + got):
         load_responses(path)
+
+
+def test_comparisons_must_be_recoded_for_the_optimized_first_group(
+    responses: pd.DataFrame,
+) -> None:
+    comp = (responses["item_kind"] == "comparison") & (responses["order"] == "optimized_first")
+    asymmetric = comp & (responses["rating_raw"] != 2)  # 4 - 2 == 2 would hide the mistake
+    assert asymmetric.any()
+    forgot = responses.copy()
+    forgot.loc[comp, "rating"] = forgot.loc[comp, "rating_raw"]  # the recoding left out
+    with pytest.raises(SchemaError, match=r"rating does not follow from rating_raw"):
+        validate_responses(forgot)
+    # a per-sequence rating whose coded value differs from the raw answer is refused too
+    rating_rows = responses.index[responses["item_kind"] == "rating"]
+    altered = responses.copy()
+    row = rating_rows[0]
+    altered.loc[row, "rating"] = (int(altered.loc[row, "rating_raw"]) + 1) % 5
+    with pytest.raises(SchemaError, match=r"1 row\(s\) whose rating does not follow"):
+        validate_responses(altered)
+    validate_responses(responses)  # the simulator codes them right
