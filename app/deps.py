@@ -9,8 +9,10 @@ from fastapi import Depends, Request
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from app.catalog import get_study
 from app.errors import ForbiddenError, NotFoundError
-from app.models import Participant
+from app.models import Participant, utcnow
+from app.participation import is_abandoned, session_expired
 from app.security import TOKEN_COOKIE, keyed_hash, read_token, same_hash
 from app.settings import Settings
 
@@ -67,6 +69,9 @@ def current_participant(
             "this token belongs to another browser session of the participant",
             slug="token-mismatch",
         )
+    _, config = get_study(session, participant.study_id)
+    if is_abandoned(participant, config, utcnow()):
+        raise session_expired(config)
     return participant
 
 

@@ -123,6 +123,8 @@ def enrol(
                     "this participant id has already taken part (the session was ended early)",
                     slug="already-excluded",
                 )
+            if is_abandoned(existing, config, now):
+                raise session_expired(config)
             if current is not None and current.id == existing.id:
                 current.last_seen_at = now
                 session.commit()
@@ -133,6 +135,8 @@ def enrol(
                 slug="in-progress-elsewhere",
             )
     elif current is not None:
+        if is_abandoned(current, config, now):
+            raise session_expired(config)
         current.last_seen_at = now
         session.commit()
         return Enrolment(current, None, True)
@@ -178,6 +182,28 @@ def require_study(participant: Participant, study_id: str) -> None:
             f"this browser's participant session belongs to another study, not {study_id!r}",
             slug="other-study",
         )
+
+
+def is_abandoned(participant: Participant, config: StudyConfig, now: datetime) -> bool:
+    """Whether an in-progress session has been idle for longer than the abandonment timeout.
+
+    The balance stops counting such a session (:func:`app.assignment.group_counts`) and its
+    group may be refilled, so it must not come back and count again: a returning participant
+    is told the session expired. (The stored status stays ``in_progress``; the exports and
+    the dashboard report it as ``abandoned``, derived the same way.)
+    """
+    timeout = timedelta(minutes=config.abandonment_timeout_minutes)
+    return participant.status == "in_progress" and participant.last_seen_at < now - timeout
+
+
+def session_expired(config: StudyConfig) -> ConflictError:
+    """The error a participant whose session was abandoned gets."""
+    minutes = f"{config.abandonment_timeout_minutes:g}"
+    return ConflictError(
+        f"this session expired after {minutes} minutes without activity, so it cannot be "
+        "continued; thank you for your time",
+        slug="session-expired",
+    )
 
 
 def current_step(participant: Participant) -> Step:

@@ -317,3 +317,40 @@ def test_superscript_instruction_page_is_a_422(bot: Callable[[], Any]) -> None:
     b.start()
     b.advance_to("instructions")
     assert b.post_form("instructions", {"page": "²"}).status_code == 422
+
+
+def test_a_session_idle_past_the_abandonment_timeout_cannot_come_back(
+    bot: Callable[[], Any], seeded: Any, counts: Callable[[], dict[str, int]]
+) -> None:
+    from datetime import timedelta
+
+    from sqlalchemy import update
+
+    from app.db import make_engine, make_sessionmaker
+    from app.models import Participant, utcnow
+
+    idle = bot()
+    idle.start(participant="idle-one")
+    idle.advance_to("questionnaire_1")
+    engine = make_engine(seeded)
+    with make_sessionmaker(engine)() as db:  # 31 minutes without a request (timeout 30)
+        db.execute(update(Participant).values(last_seen_at=utcnow() - timedelta(minutes=31)))
+        db.commit()
+    engine.dispose()
+    before = counts()
+    page = idle.get("/s/demo/questionnaire_1")
+    assert page.status_code == 409
+    assert "SESSION_EXPIRED" in page.text
+    assert "30 minutes without activity" in page.text
+    api = idle.post_json(
+        "/api/responses",
+        {"step": "questionnaire_1", "answers": [{"item_id": "quality", "rating_raw": 3}]},
+        key="idle-key-0001",
+    )
+    assert api.status_code == 409
+    assert api.json()["type"] == "/problems/session-expired"
+    again = bot()  # the same recruiter id from another browser
+    assert again.start(participant="idle-one").status_code == 409
+    assert counts() == before  # nothing stored, nothing re-enrolled
+    fresh = bot()
+    assert fresh.start(participant="someone-else").status_code == 303
