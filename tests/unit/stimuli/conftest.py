@@ -8,8 +8,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 import pytest
-
-BVH_DIR = Path(__file__).resolve().parents[2] / "data" / "bvh"
+from bvh_fixtures import BVH_DIR, fixture_bytes
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -23,15 +22,18 @@ def _raw_channels(text: str) -> FloatArray:
 
 
 @pytest.fixture(scope="session")
-def bvh_dir() -> Path:
-    """``tests/data/bvh``: tiny hand-written BVH files and malformed variants."""
-    return BVH_DIR
+def bvh_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder of the tiny hand-written BVH files and malformed variants, as ``*.bvh``."""
+    out = tmp_path_factory.mktemp("bvh-fixtures")
+    for stored in BVH_DIR.glob("*.bvh.txt"):
+        (out / stored.name.removesuffix(".txt")).write_bytes(stored.read_bytes())
+    return out
 
 
 @pytest.fixture(scope="session")
 def tiny_text() -> str:
     """A 4-joint, 3-frame skeleton in centimetres (tabs, LF, one rotation order)."""
-    return (BVH_DIR / "tiny.bvh").read_text(encoding="utf-8")
+    return fixture_bytes("tiny.bvh").decode("utf-8")
 
 
 @pytest.fixture(scope="session")

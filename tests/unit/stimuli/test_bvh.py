@@ -11,6 +11,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 import pytest
+from bvh_fixtures import fixture_bytes
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
@@ -506,14 +507,14 @@ def _check_loads_or_bvh_error(source: str | Path) -> None:
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data())
 def test_fuzz_mutated_text_raises_bvh_error_or_loads(data: st.DataObject) -> None:
-    tiny = (Path(__file__).resolve().parents[2] / "data" / "bvh" / "tiny.bvh").read_text()
+    tiny = fixture_bytes("tiny.bvh").decode("utf-8")
     _check_loads_or_bvh_error(data.draw(mutated_tiny(tiny)))
 
 
 @settings(max_examples=40, deadline=None)
 @given(garbage=st.binary(max_size=200), keep=st.integers(0, 582))
 def test_fuzz_bytes_file_raises_bvh_error_or_loads(garbage: bytes, keep: int) -> None:
-    tiny = (Path(__file__).resolve().parents[2] / "data" / "bvh" / "tiny.bvh").read_bytes()
+    tiny = fixture_bytes("tiny.bvh")
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "fuzz.bvh"
         path.write_bytes(tiny[:keep] + garbage + tiny[keep:])
