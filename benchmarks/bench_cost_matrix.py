@@ -6,7 +6,7 @@ kernel, output; best of several runs after a warm-up that loads the JIT cache) a
 with
 
 - the straightforward per-pair reference (the double loop with scipy ``Rotation`` kept in
-  ``tests/unit/stimuli/reference_cost.py``), timed on a sub-grid and extrapolated per cell;
+  ``tests/reference_cost.py``), timed on a sub-grid and extrapolated per cell;
 - the "arccos bound": the rate at which numpy computes float32 ``arccos`` over the same
   ``N * M * J`` elements in this run, times the number of threads the kernel uses. A ratio
   of 1 means the whole fused cost (geodesic and velocity terms) runs as fast as numpy's
@@ -50,7 +50,7 @@ SIXTEEN = WeightSet(
 
 
 def _reference() -> ModuleType:
-    path = ROOT / "tests" / "unit" / "stimuli" / "reference_cost.py"
+    path = ROOT / "tests" / "reference_cost.py"
     spec = importlib.util.spec_from_file_location("reference_cost", path)
     if spec is None or spec.loader is None:
         raise SystemExit(f"cannot load the per-pair reference from {path}")

@@ -6,12 +6,11 @@ few frames of clips of a few hundred frames) of the full matrices.
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
-from types import ModuleType
 
 import numpy as np
 import pytest
+import reference_cost as REF
 from numpy.testing import assert_allclose
 
 import stimuli
@@ -21,7 +20,6 @@ from stimuli.weights import OPTIMIZED, ORIGINAL, WeightSet
 
 pytestmark = pytest.mark.mocap
 
-_REF = Path(__file__).resolve().parents[1] / "unit" / "stimuli" / "reference_cost.py"
 
 EVERYTHING = WeightSet(
     "everything",
@@ -30,18 +28,6 @@ EVERYTHING = WeightSet(
     | {"toe": 0.1, "finger": 0.05},
     nu=1.0,
 )
-
-
-def _reference() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("reference_cost_for_mocap", _REF)
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-REF = _reference()
 
 
 @pytest.fixture(scope="module")

@@ -2,32 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 import io
 import re
 from pathlib import Path
-from types import ModuleType
 
 import numpy as np
 import pytest
+import reference_cost as REF
 from PIL import Image
 
 import stimuli
 from app.cli import main
-
-_REF = Path(__file__).resolve().parents[1] / "stimuli" / "reference_cost.py"
-
-
-def _reference_module() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("reference_cost_for_cli", _REF)
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-REF = _reference_module()
 
 
 @pytest.fixture(scope="module")
