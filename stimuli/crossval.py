@@ -125,15 +125,7 @@ def leave_one_out(
     weight_sets: list[WeightSet] = []
     n = len(labels)
     for k, t in enumerate(labels):
-        keep = [r for r in range(n) if r != k]
-        sub = type(design)(
-            groups=design.groups,
-            a=design.a[keep],
-            b=design.b[keep],
-            root=design.root[keep],
-            labels=tuple(design.labels[r] for r in keep),
-            nu=design.nu,
-        )
+        sub = design.without(k)
         loo = fit_weights(
             sub.labels, motions, design=sub, name=f"loo-{k}", floor_aligned=floor_aligned
         )

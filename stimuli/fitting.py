@@ -62,6 +62,18 @@ class DesignMatrix:
     labels: tuple[LabelledTransition, ...]
     nu: float
 
+    def without(self, row: int) -> DesignMatrix:
+        """The same system with labelled transition ``row`` left out (leave-one-out)."""
+        keep = [r for r in range(len(self.labels)) if r != row]
+        return DesignMatrix(
+            groups=self.groups,
+            a=self.a[keep],
+            b=self.b[keep],
+            root=self.root[keep],
+            labels=tuple(self.labels[r] for r in keep),
+            nu=self.nu,
+        )
+
     def cost(self, weights: Mapping[str, float] | WeightSet) -> FloatArray:
         """``(n,)`` the Lee cost of each labelled transition under ``weights``."""
         table = weights.weights if isinstance(weights, WeightSet) else weights
