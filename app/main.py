@@ -10,12 +10,15 @@ from fastapi import FastAPI, Request
 from fastapi.staticfiles import StaticFiles
 from jinja2 import Environment, FileSystemLoader, select_autoescape
 
-from app.auth import install_auth
-from app.db import make_engine, make_sessionmaker
 from app.errors import BodySizeLimit, install_error_handlers
-from app.routes import api, dashboard, labelling, participant
+from app.experimenter import labelling_pages as labelling
+from app.experimenter import pages as dashboard
+from app.experimenter.auth import install_auth
+from app.participant import api
+from app.participant import pages as participant
 from app.settings import Settings, get_settings
-from app.study_file import load_study
+from app.storage.db import make_engine, make_sessionmaker
+from app.study.study_file import load_study
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 

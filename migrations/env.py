@@ -7,9 +7,9 @@ from logging.config import fileConfig
 from alembic import context
 from sqlalchemy import Connection
 
-from app import models  # noqa: F401  (registers every table on Base.metadata)
-from app.db import Base, make_engine
 from app.settings import Settings, get_settings
+from app.storage import models  # noqa: F401  (registers every table on Base.metadata)
+from app.storage.db import Base, make_engine
 
 config = context.config
 if config.config_file_name is not None and config.attributes.get("configure_logger", True):

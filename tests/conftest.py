@@ -22,14 +22,14 @@ import httpx
 import pytest
 from sqlalchemy import func, select
 
-from app import models
-from app.db import make_engine, make_sessionmaker
 from app.main import create_app
-from app.schema import upgrade_database
 from app.security import TOKEN_COOKIE
-from app.seeding import seed_study
 from app.settings import Settings
-from app.study_file import StudyConfig, load_study
+from app.storage import models
+from app.storage.db import make_engine, make_sessionmaker
+from app.storage.migrate import upgrade_database
+from app.study.seeding import seed_study
+from app.study.study_file import StudyConfig, load_study
 
 with warnings.catch_warnings():
     # Starlette 1.x prefers the httpx2 package; until it is a dev dependency, httpx works.

@@ -7,8 +7,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from app.stimulus_set import CLIP_NAMES, StimulusSet
-from app.study_file import StudyConfig
+from app.study.stimulus_set import CLIP_NAMES, StimulusSet
+from app.study.study_file import StudyConfig
 
 CLIP_FRAMES = 6
 

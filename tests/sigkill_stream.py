@@ -11,9 +11,9 @@ from typing import Any
 import httpx
 from sqlalchemy import select
 
-from app.db import make_engine, make_sessionmaker
-from app.models import Response
 from app.settings import Settings
+from app.storage.db import make_engine, make_sessionmaker
+from app.storage.models import Response
 
 RATINGS = {"quality": 3, "natural": 2, "realistic": 4, "noticeable": 1}
 

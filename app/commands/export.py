@@ -9,11 +9,11 @@ from typing import Any
 
 from sqlalchemy import select
 
-from app.db import make_engine, make_sessionmaker
 from app.errors import NotFoundError
-from app.export import write_export
-from app.models import Study
 from app.settings import get_settings
+from app.storage.db import make_engine, make_sessionmaker
+from app.storage.models import Study
+from app.study.export import write_export
 
 
 def register(subparsers: Any) -> None:

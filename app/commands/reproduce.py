@@ -6,8 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from app.reproduce_report import run_reproduce
 from stimuli.errors import StimuliError
+from stimuli.reproduce import run_reproduce
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -8,11 +8,11 @@ import secrets
 import sys
 from typing import Any
 
-from app.db import make_engine, make_sessionmaker
-from app.schema import upgrade_database
-from app.seeding import seed_study
 from app.settings import Settings, get_settings
-from app.study_file import StudyFileError, load_study
+from app.storage.db import make_engine, make_sessionmaker
+from app.storage.migrate import upgrade_database
+from app.study.seeding import seed_study
+from app.study.study_file import StudyFileError, load_study
 
 logger = logging.getLogger(__name__)
 
@@ -40,8 +40,8 @@ def _accounts_hint(settings: Settings) -> str:
     account with a random password printed once; otherwise the create-user command."""
     from sqlalchemy import func, select
 
-    from app.auth import create_experimenter
-    from app.models import Experimenter
+    from app.experimenter.auth import create_experimenter
+    from app.storage.models import Experimenter
 
     engine = make_engine(settings)
     try:

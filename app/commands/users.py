@@ -7,11 +7,11 @@ import getpass
 import sys
 from typing import Any
 
-from app.auth import MIN_PASSWORD_LENGTH, create_experimenter
-from app.db import make_engine, make_sessionmaker
 from app.errors import AppError
-from app.schema import upgrade_database
+from app.experimenter.auth import MIN_PASSWORD_LENGTH, create_experimenter
 from app.settings import get_settings
+from app.storage.db import make_engine, make_sessionmaker
+from app.storage.migrate import upgrade_database
 
 
 def register(subparsers: Any) -> None:

@@ -9,9 +9,9 @@ from typing import Any
 import httpx
 from fastapi.testclient import TestClient
 
-from app.auth import create_experimenter
-from app.db import make_engine, make_sessionmaker
+from app.experimenter.auth import create_experimenter
 from app.settings import Settings
+from app.storage.db import make_engine, make_sessionmaker
 
 PASSWORD = "correct horse battery"
 _CSRF_RE = re.compile(r'name="csrf_token" value="([^"]+)"')

@@ -13,12 +13,12 @@ from experimenter_support import PASSWORD, Session, add_user, login_form
 from fastapi.testclient import TestClient
 from sqlalchemy import select, update
 
-from app import dashboard_data
-from app.auth import SESSION_COOKIE
-from app.db import make_engine, make_sessionmaker
+from app.experimenter import dashboard_data
+from app.experimenter.auth import SESSION_COOKIE
 from app.main import create_app
-from app.models import Experimenter, ExperimenterSession, LoginThrottle, Study, utcnow
 from app.settings import Settings
+from app.storage.db import make_engine, make_sessionmaker
+from app.storage.models import Experimenter, ExperimenterSession, LoginThrottle, Study, utcnow
 
 # Routes anyone may call: the participant side and the login form. Anything else found on
 # the app must be an experimenter route, so a new route cannot be forgotten.

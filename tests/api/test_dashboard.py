@@ -19,10 +19,10 @@ from fastapi.testclient import TestClient
 from sqlalchemy import func, select
 
 from app.cli import main as cli_main
-from app.db import make_engine, make_sessionmaker
-from app.export import write_export
-from app.models import AuditEntry, Participant, Response
 from app.settings import Settings, get_settings
+from app.storage.db import make_engine, make_sessionmaker
+from app.storage.models import AuditEntry, Participant, Response
+from app.study.export import write_export
 
 Bot = Any  # tests/conftest.py's scripted participant (the `bot` fixture)
 DEMO_TOML = Path(__file__).resolve().parents[2] / "app" / "studies" / "demo.toml"

@@ -13,11 +13,11 @@ from experimenter_support import Session, add_user
 from fastapi.testclient import TestClient
 from PIL import Image
 
-from app.db import make_engine, make_sessionmaker
-from app.schema import upgrade_database
-from app.seeding import seed_study
 from app.settings import Settings
-from app.study_file import load_study
+from app.storage.db import make_engine, make_sessionmaker
+from app.storage.migrate import upgrade_database
+from app.study.seeding import seed_study
+from app.study.study_file import load_study
 from stimuli import OPTIMIZED, ORIGINAL, cost_matrix, optimal_transition, synthetic_motion
 
 

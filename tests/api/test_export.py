@@ -11,8 +11,8 @@ from typing import Any
 import pytest
 
 from app.cli import main
-from app.export import RESPONSE_COLUMNS
 from app.settings import Settings, get_settings
+from app.study.export import RESPONSE_COLUMNS
 
 
 @pytest.fixture

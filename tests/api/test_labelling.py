@@ -16,7 +16,7 @@ from experimenter_support import Session, add_user
 from fastapi.testclient import TestClient
 from PIL import Image
 
-from app.labelling_service import cohen_kappa
+from app.experimenter.labelling import cohen_kappa
 from app.settings import Settings
 from stimuli import save_bvh, synthetic_motion, validate_player_clip
 from stimuli.labels import parse_labels

@@ -10,9 +10,9 @@ import pytest
 from sigkill_stream import check_sigkill_mid_stream
 from sqlalchemy import select
 
-from app.db import make_engine, make_sessionmaker
-from app.models import Assignment
 from app.settings import Settings
+from app.storage.db import make_engine, make_sessionmaker
+from app.storage.models import Assignment
 
 pytestmark = pytest.mark.slow
 

@@ -90,8 +90,8 @@ def test_screening_exclusion_ends_politely_and_is_recorded(
     assert page.status_code == 200
     assert "not a match" in page.text
     assert b.get("/s/demo/clip_1").headers["location"] == "/s/demo/excluded"
-    from app.db import make_engine, make_sessionmaker
-    from app.export import participant_rows
+    from app.storage.db import make_engine, make_sessionmaker
+    from app.study.export import participant_rows
 
     engine = make_engine(seeded)
     with make_sessionmaker(engine)() as session:
@@ -326,8 +326,8 @@ def test_a_session_idle_past_the_abandonment_timeout_cannot_come_back(
 
     from sqlalchemy import update
 
-    from app.db import make_engine, make_sessionmaker
-    from app.models import Participant, utcnow
+    from app.storage.db import make_engine, make_sessionmaker
+    from app.storage.models import Participant, utcnow
 
     idle = bot()
     idle.start(participant="idle-one")

@@ -176,8 +176,8 @@ def test_malformed_json_is_422(at_questionnaire: Any, client: Any, counts: Any) 
 def test_comparison_is_coded_optimized_relative_to_original(
     bot: Callable[[], Any], seeded: Any
 ) -> None:
-    from app.db import make_engine, make_sessionmaker
-    from app.models import Participant, Response
+    from app.storage.db import make_engine, make_sessionmaker
+    from app.storage.models import Participant, Response
 
     seen: dict[int, list[tuple[int, int]]] = {}
     for n in range(6):

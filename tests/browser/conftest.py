@@ -20,12 +20,12 @@ from player_clips import clip_from_positions, walk_positions
 from player_site import ORIGIN, PlayerSite
 from playwright.sync_api import Page
 
-from app.db import make_engine, make_sessionmaker
-from app.schema import upgrade_database
-from app.seeding import seed_study
 from app.settings import Settings
-from app.stimulus_set import CLIP_NAMES, StimulusSet
-from app.study_file import StudyConfig, load_study
+from app.storage.db import make_engine, make_sessionmaker
+from app.storage.migrate import upgrade_database
+from app.study.seeding import seed_study
+from app.study.stimulus_set import CLIP_NAMES, StimulusSet
+from app.study.study_file import StudyConfig, load_study
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "test-artifacts"

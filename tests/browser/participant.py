@@ -2,7 +2,7 @@
 chromium (clicks, radio buttons, the player), and helpers read what the server stored (the
 database and the ``transition-study export`` command).
 
-Steps follow ``app.flow.FLOW``: consent → screening → instructions → example_walk →
+Steps follow ``app.study.flow.FLOW``: consent → screening → instructions → example_walk →
 example_bad → clip_1 → questionnaire_1 → clip_2 → questionnaire_2 → comparison → done.
 """
 
@@ -21,9 +21,9 @@ from typing import Any
 from playwright.sync_api import Page, expect
 from sqlalchemy import select
 
-from app import models
-from app.db import make_engine, make_sessionmaker
 from app.settings import Settings
+from app.storage import models
+from app.storage.db import make_engine, make_sessionmaker
 
 ROOT = Path(__file__).resolve().parents[2]
 STUDY = "demo"

@@ -19,10 +19,10 @@ import pytest
 from playwright.sync_api import Browser, Page, expect
 from sqlalchemy import func, select
 
-from app.auth import create_experimenter
-from app.db import make_engine, make_sessionmaker
-from app.models import Participant, Response, TransitionLabel
+from app.experimenter.auth import create_experimenter
 from app.settings import Settings
+from app.storage.db import make_engine, make_sessionmaker
+from app.storage.models import Participant, Response, TransitionLabel
 from stimuli import save_bvh, synthetic_motion
 
 pytestmark = pytest.mark.browser

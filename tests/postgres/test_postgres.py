@@ -12,9 +12,9 @@ from alembic.migration import MigrationContext
 from sigkill_stream import check_sigkill_mid_stream
 from sqlalchemy import inspect
 
-from app.db import Base, make_engine
-from app.schema import downgrade_database, upgrade_database
 from app.settings import Settings
+from app.storage.db import Base, make_engine
+from app.storage.migrate import downgrade_database, upgrade_database
 
 pytestmark = pytest.mark.pg
 

@@ -3,10 +3,10 @@ from __future__ import annotations
 import random
 from datetime import UTC, datetime, timedelta
 
-from app.assignment import choose_group, group_counts
-from app.db import make_engine, make_sessionmaker
-from app.models import Participant
+from app.participant.assignment import choose_group, group_counts
 from app.settings import Settings
+from app.storage.db import make_engine, make_sessionmaker
+from app.storage.models import Participant
 
 
 def test_choose_group_prefers_the_smaller_and_ties_at_random() -> None:

@@ -2,7 +2,7 @@ from __future__ import annotations
 
 import pytest
 
-from app.flow import FLOW, Step, clip_name, has_reached, next_step, parse_step
+from app.study.flow import FLOW, Step, clip_name, has_reached, next_step, parse_step
 
 
 def test_the_paper_order() -> None:

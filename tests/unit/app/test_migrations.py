@@ -6,9 +6,9 @@ from alembic.autogenerate import compare_metadata
 from alembic.migration import MigrationContext
 from sqlalchemy import inspect
 
-from app.db import Base, make_engine
-from app.schema import downgrade_database, upgrade_database
 from app.settings import Settings
+from app.storage.db import Base, make_engine
+from app.storage.migrate import downgrade_database, upgrade_database
 
 TABLES = {
     "studies",

@@ -1,8 +1,8 @@
 from __future__ import annotations
 
-from app.responses import coded_rating
+from app.participant.responses import coded_rating
 from app.settings import PACKAGED_DEMO_STUDY
-from app.study_file import load_study
+from app.study.study_file import load_study
 
 
 def test_comparisons_are_coded_optimized_relative_to_original() -> None:

@@ -7,7 +7,7 @@ from typing import Any
 import pytest
 
 from app.settings import PACKAGED_DEMO_STUDY
-from app.study_file import StudyFileError, load_study, parse_study
+from app.study.study_file import StudyFileError, load_study, parse_study
 
 
 def _demo() -> dict[str, Any]:

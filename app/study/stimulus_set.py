@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from app.study_file import MotionSpec, StudyConfig
+from app.study.study_file import MotionSpec, StudyConfig
 from stimuli import OPTIMIZED, ORIGINAL, Motion, cost_matrix, player_clip, synthetic_motion
 from stimuli.images import cost_matrix_image
 from stimuli.search import Transition

@@ -12,13 +12,11 @@ from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from pydantic import ValidationError
 from sqlalchemy.orm import Session
 
-from app.catalog import get_study
-from app.deps import CurrentParticipant, SessionDep, SettingsDep, raw_token
 from app.errors import InvalidResponseError, NotFoundError
-from app.flow import CLIP_STEPS, FLOW, QUESTION_STEPS, Step, parse_step
-from app.idempotency import checked_key
-from app.models import Participant
-from app.participation import (
+from app.participant.api_models import AnswerIn
+from app.participant.deps import CurrentParticipant, SessionDep, SettingsDep, raw_token
+from app.participant.idempotency import checked_key
+from app.participant.participation import (
     complete_playbacks,
     current_step,
     enrol,
@@ -32,10 +30,12 @@ from app.participation import (
     submit_screening,
     touch,
 )
-from app.responses import items_for, save_responses
-from app.schemas import AnswerIn
+from app.participant.responses import items_for, save_responses
 from app.security import TOKEN_COOKIE, make_token, read_token
-from app.study_file import StudyConfig
+from app.storage.models import Participant
+from app.study.catalog import get_study
+from app.study.flow import CLIP_STEPS, FLOW, QUESTION_STEPS, Step, parse_step
+from app.study.study_file import StudyConfig
 
 router = APIRouter(tags=["participant"])
 _rng = random.SystemRandom()

@@ -12,8 +12,9 @@ from fastapi import APIRouter, Depends, Request
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 from starlette.concurrency import run_in_threadpool
 
-from app import dashboard_data as data
-from app.auth import (
+from app.errors import AppError, NotFoundError
+from app.experimenter import dashboard_data as data
+from app.experimenter.auth import (
     CSRF_FIELD,
     LOGIN_CSRF_COOKIE,
     SESSION_COOKIE,
@@ -28,12 +29,11 @@ from app.auth import (
     logout,
     safe_next,
 )
-from app.catalog import get_study
-from app.deps import SessionDep, SettingsDep
-from app.downloads import analysis_report, export_zip
-from app.errors import AppError, NotFoundError
-from app.models import Stimulus
+from app.experimenter.downloads import analysis_report, export_zip
+from app.participant.deps import SessionDep, SettingsDep
 from app.security import same_hash
+from app.storage.models import Stimulus
+from app.study.catalog import get_study
 
 router = APIRouter(tags=["experimenter"])
 api = APIRouter(

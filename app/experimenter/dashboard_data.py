@@ -15,12 +15,10 @@ from typing import Any
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from app.assignment import group_counts
-from app.catalog import get_study
 from app.errors import ConflictError, InvalidResponseError, NotFoundError
-from app.export import reported_status
-from app.flow import Step
-from app.models import (
+from app.participant.assignment import group_counts
+from app.settings import Settings
+from app.storage.models import (
     Assignment,
     AuditEntry,
     Participant,
@@ -31,9 +29,11 @@ from app.models import (
     Study,
     utcnow,
 )
-from app.seeding import Builder, seed_study
-from app.settings import Settings
-from app.study_file import StudyConfig, StudyFileError, parse_study
+from app.study.catalog import get_study
+from app.study.export import reported_status
+from app.study.flow import Step
+from app.study.seeding import Builder, seed_study
+from app.study.study_file import StudyConfig, StudyFileError, parse_study
 
 STATUSES: tuple[str, ...] = ("started", "in_progress", "completed", "abandoned", "excluded")
 

@@ -15,13 +15,10 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.assignment import assign, lock_study
-from app.catalog import stimulus_by_name
 from app.errors import ConflictError, ForbiddenError, InvalidResponseError, NotFoundError
-from app.flow import CLIP_STEPS, Step, clip_name, has_reached, next_step
-from app.idempotency import remember, replay, request_digest
-from app.models import Participant, Playback, ScreeningAnswer, Stimulus, utcnow
-from app.schemas import PlaybackIn
+from app.participant.api_models import PlaybackIn
+from app.participant.assignment import assign, lock_study
+from app.participant.idempotency import remember, replay, request_digest
 from app.security import (
     ParticipantToken,
     keyed_hash,
@@ -30,7 +27,10 @@ from app.security import (
     same_hash,
 )
 from app.settings import Settings
-from app.study_file import StudyConfig
+from app.storage.models import Participant, Playback, ScreeningAnswer, Stimulus, utcnow
+from app.study.catalog import stimulus_by_name
+from app.study.flow import CLIP_STEPS, Step, clip_name, has_reached, next_step
+from app.study.study_file import StudyConfig
 
 _LABEL_RE = re.compile(r"^[A-Za-z0-9_.@:-]{1,128}$")
 
@@ -187,7 +187,8 @@ def require_study(participant: Participant, study_id: str) -> None:
 def is_abandoned(participant: Participant, config: StudyConfig, now: datetime) -> bool:
     """Whether an in-progress session has been idle for longer than the abandonment timeout.
 
-    The balance stops counting such a session (:func:`app.assignment.group_counts`) and its
+    The balance stops counting such a session
+    (:func:`app.participant.assignment.group_counts`) and its
     group may be refilled, so it must not come back and count again: a returning participant
     is told the session expired. (The stored status stays ``in_progress``; the exports and
     the dashboard report it as ``abandoned``, derived the same way.)

@@ -25,8 +25,8 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.errors import InvalidResponseError, NotFoundError
-from app.models import Job, LibraryMotion, TransitionCandidate, TransitionLabel, utcnow
 from app.settings import Settings
+from app.storage.models import Job, LibraryMotion, TransitionCandidate, TransitionLabel, utcnow
 
 if TYPE_CHECKING:
     from stimuli.labels import LabelledTransition

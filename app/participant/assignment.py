@@ -1,6 +1,6 @@
 """Balanced random assignment to the two order groups, in one serialised transaction.
 
-SQLite: every transaction here starts with ``BEGIN IMMEDIATE`` (see :mod:`app.db`), so one
+SQLite: every transaction here starts with ``BEGIN IMMEDIATE`` (see :mod:`app.storage.db`), so one
 writer at a time. PostgreSQL: ``SELECT ... FOR UPDATE`` on the study row serialises the
 arrivals of one study. Inside that lock the counts are read and the new row written, so two
 simultaneous arrivals can never both see the same counts."""
@@ -14,7 +14,7 @@ from sqlalchemy import func, or_, select
 from sqlalchemy.orm import Session
 
 from app.errors import NotFoundError
-from app.models import Assignment, Participant, Study
+from app.storage.models import Assignment, Participant, Study
 
 
 def lock_study(session: Session, study_id: str) -> Study:

@@ -9,11 +9,11 @@ from fastapi import APIRouter, Depends, Request
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from starlette.concurrency import run_in_threadpool
 
-from app import labelling_service as svc
-from app.auth import CurrentExperimenter, current_experimenter
-from app.deps import SessionDep, SettingsDep
 from app.errors import AppError, InvalidResponseError
-from app.routes.dashboard import FormDep, render, see_other
+from app.experimenter import labelling as svc
+from app.experimenter.auth import CurrentExperimenter, current_experimenter
+from app.experimenter.pages import FormDep, render, see_other
+from app.participant.deps import SessionDep, SettingsDep
 
 router = APIRouter(tags=["experimenter"])
 api = APIRouter(
@@ -115,7 +115,7 @@ def show_candidate(
     """Play one proposed transition; mark it good (G), bad (B) or skip (S)."""
     from sqlalchemy import select
 
-    from app.models import TransitionLabel
+    from app.storage.models import TransitionLabel
 
     cand = svc.candidate(session, candidate_id)
     mine = session.scalars(

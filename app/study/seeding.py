@@ -12,10 +12,10 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
-from app.models import Stimulus, Study
 from app.settings import Settings
-from app.stimulus_set import CLIP_NAMES, StimulusSet, build_stimulus_set
-from app.study_file import StudyConfig
+from app.storage.models import Stimulus, Study
+from app.study.stimulus_set import CLIP_NAMES, StimulusSet, build_stimulus_set
+from app.study.study_file import StudyConfig
 
 logger = logging.getLogger(__name__)
 Builder = Callable[[StudyConfig, Mapping[str, str]], StimulusSet]

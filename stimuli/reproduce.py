@@ -434,8 +434,8 @@ def run_reproduce(directory: Path | None, out_dir: Path, *, fps: float = 30.0) -
 def render_html(results: Mapping[str, Any]) -> str:
     """The HTML report (figures referenced as ``figures/*.png`` beside it)."""
     env = jinja2.Environment(
-        loader=jinja2.PackageLoader("app", "templates"),
+        loader=jinja2.PackageLoader("stimuli", "templates"),
         autoescape=jinja2.select_autoescape(["html", "j2"]),
         undefined=jinja2.StrictUndefined,
     )
-    return env.get_template("reproduce/report.html.j2").render(r=results)
+    return env.get_template("reproduce_report.html.j2").render(r=results)

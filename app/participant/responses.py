@@ -8,12 +8,12 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from app.errors import ConflictError, InvalidResponseError, NotFoundError
-from app.flow import POSITION, QUESTION_STEPS, Step, parse_step
-from app.idempotency import remember, replay, request_digest
-from app.models import Participant, Response, utcnow
-from app.participation import advance, current_step, stimulus_for_step
-from app.schemas import AnswerIn
-from app.study_file import Item, StudyConfig
+from app.participant.api_models import AnswerIn
+from app.participant.idempotency import remember, replay, request_digest
+from app.participant.participation import advance, current_step, stimulus_for_step
+from app.storage.models import Participant, Response, utcnow
+from app.study.flow import POSITION, QUESTION_STEPS, Step, parse_step
+from app.study.study_file import Item, StudyConfig
 
 RESPONSES_ENDPOINT = "responses"
 

@@ -13,9 +13,7 @@ from typing import Any, Literal
 from sqlalchemy import ColumnElement, select, true
 from sqlalchemy.orm import Session
 
-from app.catalog import get_study
-from app.flow import Step
-from app.models import (
+from app.storage.models import (
     Assignment,
     Participant,
     Playback,
@@ -25,7 +23,9 @@ from app.models import (
     Study,
     utcnow,
 )
-from app.study_file import StudyConfig
+from app.study.catalog import get_study
+from app.study.flow import Step
+from app.study.study_file import StudyConfig
 
 Format = Literal["csv", "json"]
 

@@ -9,12 +9,12 @@ from fastapi import Depends, Request
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.catalog import get_study
 from app.errors import ForbiddenError, NotFoundError
-from app.models import Participant, utcnow
-from app.participation import is_abandoned, session_expired
+from app.participant.participation import is_abandoned, session_expired
 from app.security import TOKEN_COOKIE, keyed_hash, read_token, same_hash
 from app.settings import Settings
+from app.storage.models import Participant, utcnow
+from app.study.catalog import get_study
 
 TOKEN_HEADER = "x-participant-token"
 

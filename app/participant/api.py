@@ -7,15 +7,15 @@ from typing import Annotated
 from fastapi import APIRouter, Header, Request
 from fastapi.responses import JSONResponse, Response
 
-from app.catalog import get_study
-from app.deps import CurrentParticipant, SessionDep, SettingsDep
 from app.errors import ForbiddenError, InvalidResponseError, NotFoundError
-from app.flow import Step
-from app.idempotency import checked_key
-from app.models import Participant
-from app.participation import record_playback, visible_stimulus
-from app.responses import save_responses
-from app.schemas import PlaybackIn, PlaybackOut, ResponsesIn, ResponsesOut
+from app.participant.api_models import PlaybackIn, PlaybackOut, ResponsesIn, ResponsesOut
+from app.participant.deps import CurrentParticipant, SessionDep, SettingsDep
+from app.participant.idempotency import checked_key
+from app.participant.participation import record_playback, visible_stimulus
+from app.participant.responses import save_responses
+from app.storage.models import Participant
+from app.study.catalog import get_study
+from app.study.flow import Step
 
 router = APIRouter(prefix="/api", tags=["api"])
 KeyHeader = Annotated[str | None, Header(alias="Idempotency-Key")]

@@ -22,11 +22,11 @@ from fastapi.responses import RedirectResponse, Response
 from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 
-from app.deps import SessionDep, SettingsDep, raw_token
 from app.errors import AppError, ForbiddenError, InvalidResponseError, _app_error
-from app.models import Experimenter, ExperimenterSession, LoginThrottle, utcnow
+from app.participant.deps import SessionDep, SettingsDep, raw_token
 from app.security import keyed_hash, same_hash
 from app.settings import Settings
+from app.storage.models import Experimenter, ExperimenterSession, LoginThrottle, utcnow
 
 SESSION_COOKIE = "ts_experimenter"
 LOGIN_CSRF_COOKIE = "ts_login_csrf"

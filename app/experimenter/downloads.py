@@ -1,5 +1,5 @@
 """The one-zip download: what ``transition-study export`` writes (CSV and JSON tables and the
-codebook, from :mod:`app.export`), plus the study file, the stimulus manifest and a README;
+codebook, from :mod:`app.study.export`), plus the study file, the stimulus manifest and a README;
 and the analysis report on the current data."""
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ from pathlib import Path
 
 from sqlalchemy.orm import Session
 
-from app.catalog import get_study
-from app.export import write_export
-from app.models import utcnow
+from app.storage.models import utcnow
+from app.study.catalog import get_study
+from app.study.export import write_export
 
 logger = logging.getLogger(__name__)
 

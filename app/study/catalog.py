@@ -8,8 +8,8 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.errors import NotFoundError
-from app.models import Stimulus, Study
-from app.study_file import StudyConfig, parse_study
+from app.storage.models import Stimulus, Study
+from app.study.study_file import StudyConfig, parse_study
 
 
 @lru_cache(maxsize=64)

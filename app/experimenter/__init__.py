@@ -1,0 +1,1 @@
+"""What experimenters use: accounts, the dashboard, downloads, labelling and background jobs."""

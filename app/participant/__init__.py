@@ -1,0 +1,1 @@
+"""What participants use: enrolment, balanced assignment, answers, their pages and JSON API."""

@@ -1,0 +1,1 @@
+"""The study itself: the study file, its flow, the catalogue, seeding the stimulus set, exports."""
