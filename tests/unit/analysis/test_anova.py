@@ -20,8 +20,9 @@ def _decimals(text: str) -> int:
 
 
 def _printed_tolerance(text: str) -> float:
-    """Half a unit in the last printed digit."""
-    return 0.5 * 10.0 ** (-_decimals(text))
+    """Half a unit in the last printed digit, plus float slack: a true value of exactly half
+    a unit (ToothGrowth's supp SS 205.35, printed 205.4) sits on the boundary."""
+    return 0.5 * 10.0 ** (-_decimals(text)) * (1 + 1e-9)
 
 
 # --- NIST StRD one-way ANOVA (certified values) ---------------------------------------------
