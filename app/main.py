@@ -13,6 +13,7 @@ from jinja2 import Environment, FileSystemLoader, select_autoescape
 from app.errors import BodySizeLimit, install_error_handlers
 from app.experimenter import labelling_pages as labelling
 from app.experimenter import pages as dashboard
+from app.experimenter import participant_pages, study_data_pages
 from app.experimenter.auth import install_auth
 from app.participant import api
 from app.participant import pages as participant
@@ -78,6 +79,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(api.router)
     app.include_router(dashboard.router)
     app.include_router(dashboard.api)
+    app.include_router(participant_pages.router)
+    app.include_router(study_data_pages.router)
+    app.include_router(study_data_pages.api)
     app.include_router(labelling.router)
     app.include_router(labelling.api)
     app.include_router(participant.router)

@@ -10,6 +10,7 @@ from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from starlette.concurrency import run_in_threadpool
 
 from app.errors import AppError, InvalidResponseError
+from app.experimenter import jobs, motion_library
 from app.experimenter import labelling as svc
 from app.experimenter.auth import CurrentExperimenter, current_experimenter
 from app.experimenter.pages import FormDep, render, see_other
@@ -38,7 +39,7 @@ def _library_page(
         request,
         "library.html",
         user,
-        motions=svc.library(session),
+        motions=motion_library.library(session),
         error=error,
         added=added,
         status_code=status_code,
@@ -68,7 +69,7 @@ async def upload_motion(
         try:
             # parsing and storing a BVH file: off the event loop that serves participants
             row = await run_in_threadpool(
-                svc.add_motion,
+                motion_library.add_motion,
                 session,
                 settings,
                 upload.filename or "upload.bvh",
@@ -93,9 +94,9 @@ def show_labelling(
         user,
         progress=svc.progress(session),
         agreement=svc.agreement(session),
-        jobs=svc.jobs(session),
-        motions=svc.library(session),
-        fit_jobs=[j for j in svc.jobs(session) if j.kind in ("fit", "crossval") and j.result],
+        jobs=jobs.jobs(session),
+        motions=motion_library.library(session),
+        fit_jobs=[j for j in jobs.jobs(session) if j.kind in ("fit", "crossval") and j.result],
     )
 
 
@@ -182,8 +183,10 @@ def submit_job(
     for name in ("rater", "fit_job", "motion", "second_motion"):
         if form.get(name):
             params[name] = form[name]
-    job = svc.start_job(request.app.state.sessionmaker, settings, kind, params, actor=user.username)
-    return see_other(f"/dashboard/labelling/jobs/{job.id}")
+    started = jobs.start_job(
+        request.app.state.sessionmaker, settings, kind, params, actor=user.username
+    )
+    return see_other(f"/dashboard/labelling/jobs/{started.id}")
 
 
 @router.get("/dashboard/labelling/jobs/{job_id}", response_class=HTMLResponse)
@@ -193,7 +196,7 @@ def show_job(
     """A job's progress (updates itself) and result."""
     import json
 
-    row = svc.job(session, job_id)
+    row = jobs.job(session, job_id)
     return render(
         request,
         "job.html",
@@ -207,7 +210,7 @@ def show_job(
 def read_job(job_id: str, session: SessionDep) -> JSONResponse:
     """A job's status and progress (polled by its page)."""
     return JSONResponse(
-        svc.job_json(svc.job(session, job_id)), headers={"Cache-Control": "no-store"}
+        jobs.job_json(jobs.job(session, job_id)), headers={"Cache-Control": "no-store"}
     )
 
 
@@ -218,5 +221,5 @@ def download_stimulus_file(
     """A file of a generated stimulus set (clip JSON/BVH, manifest, cost images)."""
     del user
     return FileResponse(
-        svc.stimulus_set_file(settings, job_id, file_name), headers={"Cache-Control": "no-store"}
+        jobs.stimulus_set_file(settings, job_id, file_name), headers={"Cache-Control": "no-store"}
     )

@@ -1,10 +1,11 @@
 """The experimenter dashboard: login/logout, studies (create, recruitment, pilot mode), live
-enrolment, participants (detail, exclude, withdraw), stimuli preview, the data zip and the
-analysis report. Every route except the login page needs an experimenter session."""
+enrolment and the audit log, and the page kit the other dashboard modules use (``render``,
+``see_other``, ``FormDep``). Participants' pages are in :mod:`app.experimenter.participant_pages`,
+the data zip, report and stimuli preview in :mod:`app.experimenter.study_data_pages`. Every route
+except the login page needs an experimenter session."""
 
 from __future__ import annotations
 
-import json
 import secrets
 from typing import Annotated, Any
 
@@ -12,7 +13,7 @@ from fastapi import APIRouter, Depends, Request
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 from starlette.concurrency import run_in_threadpool
 
-from app.errors import AppError, NotFoundError
+from app.errors import AppError
 from app.experimenter import dashboard_data as data
 from app.experimenter.auth import (
     CSRF_FIELD,
@@ -29,10 +30,8 @@ from app.experimenter.auth import (
     logout,
     safe_next,
 )
-from app.experimenter.downloads import analysis_report, export_zip
 from app.participant.deps import SessionDep, SettingsDep
 from app.security import same_hash
-from app.storage.models import Stimulus
 from app.study.catalog import get_study
 
 router = APIRouter(tags=["experimenter"])
@@ -45,7 +44,7 @@ CSP = (
     "default-src 'self'; img-src 'self' data:; style-src 'self'; script-src 'self'; "
     "object-src 'none'; base-uri 'none'; form-action 'self'; frame-ancestors 'none'"
 )
-_HEADERS = {
+PAGE_HEADERS = {
     "Cache-Control": "no-store",
     "X-Frame-Options": "DENY",
     "X-Content-Type-Options": "nosniff",
@@ -66,7 +65,7 @@ def render(
         request=request, user=user, csrf_token=user.csrf_token if user else "", **context
     )
     return HTMLResponse(
-        html, status_code=status_code, headers={**_HEADERS, "Content-Security-Policy": CSP}
+        html, status_code=status_code, headers={**PAGE_HEADERS, "Content-Security-Policy": CSP}
     )
 
 
@@ -257,187 +256,7 @@ def read_enrolment(study_id: str, session: SessionDep) -> JSONResponse:
     return JSONResponse(data.enrolment(session, study_id), headers={"Cache-Control": "no-store"})
 
 
-# ---------------------------------------------------------------- participants
-
-
-@router.get("/dashboard/studies/{study_id}/participants", response_class=HTMLResponse)
-def show_participants(
-    study_id: str, request: Request, user: CurrentExperimenter, session: SessionDep
-) -> HTMLResponse:
-    """Every participant of the study by pseudonymous id."""
-    study, _ = get_study(session, study_id)
-    rows = data.participants(session, study_id)
-    return render(request, "participants.html", user, study=study, rows=rows)
-
-
-@router.get("/dashboard/studies/{study_id}/participants/{participant_id}")
-def show_participant(
-    study_id: str,
-    participant_id: str,
-    request: Request,
-    user: CurrentExperimenter,
-    session: SessionDep,
-) -> HTMLResponse:
-    """Answers, timings and playback record of one participant."""
-    study, _ = get_study(session, study_id)
-    detail = data.participant_detail(session, study_id, participant_id)
-    return render(request, "participant.html", user, study=study, p=detail)
-
-
-@router.post("/dashboard/studies/{study_id}/participants/{participant_id}/exclude")
-def submit_exclude(
-    study_id: str,
-    participant_id: str,
-    user: CurrentExperimenter,
-    session: SessionDep,
-    form: FormDep,
-) -> Response:
-    """Exclude a participant (kept in the data with status excluded; logged)."""
-    data.exclude_participant(
-        session, study_id, participant_id, actor=user.username, reason=form.get("reason", "")
-    )
-    return see_other(f"/dashboard/studies/{study_id}/participants/{participant_id}")
-
-
-@router.post("/dashboard/studies/{study_id}/participants/{participant_id}/withdraw")
-def submit_withdraw(
-    study_id: str,
-    participant_id: str,
-    request: Request,
-    user: CurrentExperimenter,
-    session: SessionDep,
-    form: FormDep,
-) -> Response:
-    """Delete all data of a participant (typed confirmation required; logged)."""
-    if form.get("confirm", "").strip() != participant_id:
-        study, _ = get_study(session, study_id)
-        detail = data.participant_detail(session, study_id, participant_id)
-        return render(
-            request,
-            "participant.html",
-            user,
-            study=study,
-            p=detail,
-            error="type the participant id to confirm the withdrawal",
-            status_code=422,
-        )
-    data.withdraw_participant(
-        session, study_id, participant_id, actor=user.username, reason=form.get("reason", "")
-    )
-    return see_other(f"/dashboard/studies/{study_id}/participants?withdrawn={participant_id}")
-
-
 @router.get("/dashboard/audit", response_class=HTMLResponse)
 def show_audit(request: Request, user: CurrentExperimenter, session: SessionDep) -> HTMLResponse:
     """The audit log (withdrawals, exclusions, switches)."""
     return render(request, "audit.html", user, entries=data.audit_entries(session))
-
-
-# ---------------------------------------------------------------- data out
-
-
-@router.get("/dashboard/studies/{study_id}/download.zip")
-def download_zip(
-    study_id: str, user: CurrentExperimenter, session: SessionDep, include_pilot: bool = False
-) -> Response:
-    """Responses and participants (CSV + JSON), codebook, study file, manifest, README."""
-    del user
-    blob = export_zip(session, study_id, include_pilot=include_pilot)
-    return Response(
-        blob,
-        media_type="application/zip",
-        headers={
-            "Content-Disposition": f'attachment; filename="{study_id}-data.zip"',
-            "Cache-Control": "no-store",
-        },
-    )
-
-
-@router.get("/dashboard/studies/{study_id}/report", response_class=HTMLResponse)
-def show_report(
-    study_id: str, request: Request, user: CurrentExperimenter, session: SessionDep
-) -> HTMLResponse:
-    """The analysis package's report on the current data."""
-    study, _ = get_study(session, study_id)
-    report = analysis_report(session, study_id)
-    if report.html is None:
-        return render(
-            request, "report.html", user, study=study, error=report.error, n=report.n_responses
-        )
-    # The report is self-contained (inline styles, data: images) and has no scripts.
-    return HTMLResponse(
-        report.html,
-        headers={
-            **_HEADERS,
-            "Content-Security-Policy": "default-src 'none'; img-src data:; "
-            "style-src 'unsafe-inline'; frame-ancestors 'none'",
-        },
-    )
-
-
-# ---------------------------------------------------------------- stimuli
-
-
-@router.get("/dashboard/studies/{study_id}/stimuli", response_class=HTMLResponse)
-def show_stimuli(
-    study_id: str, request: Request, user: CurrentExperimenter, session: SessionDep
-) -> HTMLResponse:
-    """The study's clips (preview in the player), what each shows, and the manifest."""
-    from sqlalchemy import select
-
-    study, _ = get_study(session, study_id)
-    clips = list(
-        session.scalars(
-            select(Stimulus).where(Stimulus.study_id == study_id).order_by(Stimulus.name)
-        )
-    )
-    return render(
-        request,
-        "stimuli.html",
-        user,
-        study=study,
-        clips=clips,
-        images=(study.manifest or {}).get("cost_matrix_images", {}),
-        manifest_json=json.dumps(study.manifest, indent=2),
-    )
-
-
-@api.get("/studies/{study_id}/cost-matrix/{weights}.png")
-def read_cost_matrix_image(
-    study_id: str, weights: str, session: SessionDep, settings: SettingsDep
-) -> Response:
-    """The stimulus pair's cost-matrix image under one weight set, chosen cells marked."""
-    study, _ = get_study(session, study_id)
-    images = (study.manifest or {}).get("cost_matrix_images", {})
-    if weights not in images:
-        raise NotFoundError(
-            f"study {study_id!r} has no cost-matrix image for weights {weights!r}",
-            slug="unknown-image",
-        )
-    path = settings.stimuli_dir / study_id / str(images[weights]["file"])
-    try:
-        blob = path.read_bytes()
-    except FileNotFoundError as exc:
-        raise NotFoundError(
-            f"the cost-matrix image {path.name!r} is missing on the server",
-            slug="image-file-missing",
-        ) from exc
-    return Response(blob, media_type="image/png", headers={"Cache-Control": "private, no-store"})
-
-
-@api.get("/studies/{study_id}/clips/{clip_id}")
-def read_study_clip(
-    study_id: str, clip_id: str, session: SessionDep, settings: SettingsDep
-) -> Response:
-    """Any clip of a study, for the experimenter's preview."""
-    stim = session.get(Stimulus, clip_id)
-    if stim is None or stim.study_id != study_id:
-        raise NotFoundError(f"study {study_id!r} has no clip {clip_id!r}", slug="unknown-clip")
-    path = settings.stimuli_dir / study_id / stim.file_name
-    try:
-        blob = path.read_bytes()
-    except FileNotFoundError as exc:
-        raise NotFoundError(
-            f"the data of clip {clip_id!r} is missing on the server", slug="clip-file-missing"
-        ) from exc
-    return Response(blob, media_type="application/json", headers={"Cache-Control": "no-store"})
