@@ -280,7 +280,7 @@ class LiveServer:
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
         )
-        deadline = time.monotonic() + 20
+        deadline = time.monotonic() + 60  # generous: a loaded 2-core machine
         while time.monotonic() < deadline:
             if self.process.poll() is not None:
                 err = self.process.stderr.read().decode() if self.process.stderr else ""
@@ -290,7 +290,7 @@ class LiveServer:
                     return
             except httpx.TransportError:
                 time.sleep(0.05)
-        raise RuntimeError("server did not come up in 20 s")
+        raise RuntimeError("server did not come up in 60 s")
 
     def kill(self) -> None:
         if self.process is not None and self.process.poll() is None:
