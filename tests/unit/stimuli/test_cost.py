@@ -87,7 +87,13 @@ def test_chord_polynomial_relative_error_bound() -> None:
     m = (2.0 * np.sin(theta / 2.0)) ** 2  # squared chord of two unit quaternions theta apart
     assert_allclose(chord2_poly(m), theta**2, rtol=2e-14, atol=0)
     assert chord2_poly(np.array([0.0]))[0] == 0.0
-    assert_allclose(fit_chord2(), CHORD2_COEFFS, rtol=1e-6, atol=1e-12)
+    # A refit reaches the same accuracy (its degree-16 coefficients themselves depend on the
+    # LAPACK build: the top ones are ill-conditioned, so they are not compared one by one).
+    refit = fit_chord2()
+    acc = np.full_like(m, refit[0])
+    for c in refit[1:]:
+        acc = acc * m + c
+    assert_allclose(m * acc, theta**2, rtol=2e-14, atol=0)
 
 
 # -- agreement with the reference ----------------------------------------------------------------
