@@ -4,8 +4,9 @@ Each labelled transition A[i] -> B[j] gives one row of the design matrix ``A``: 
 (left and right tied into one column, so the fit is symmetric) the group's distance term
 ``sum_k ||log(q_jk^-1 q_ik)||^2 + nu ||omega_ik - omega_jk||^2`` over its joints, from
 :func:`stimuli.cost.role_terms`; ``b`` is 1 for a bad transition and 0 for a good one. The
-weights solve ``min ||A w - b||^2  s.t.  w >= 0`` by Lawson–Hanson NNLS (:mod:`stimuli.nnls`)
-and are reported normalised so the largest is 1, as the paper's Table 1.
+weights solve ``min ||A w - b||^2  s.t.  w >= 0`` by Lawson–Hanson NNLS
+(:func:`scipy.optimize.nnls`; the weights it sets to zero are the active constraints) and are
+reported normalised so the largest is 1, as the paper's Table 1.
 
 The root position term of eq. 2 has no weight (its coefficient is 1), so it is not a column:
 the fit explains the labels with the joint terms. With the default floor-aligned cost that
@@ -29,7 +30,6 @@ from stimuli.cost import role_terms
 from stimuli.errors import LabelsError
 from stimuli.labels import LabelledTransition, labels_digest
 from stimuli.motion import Motion
-from stimuli.nnls import nnls
 from stimuli.weights import ORIGINAL, WeightSet
 
 FloatArray = npt.NDArray[np.float64]
@@ -260,15 +260,15 @@ def fit_weights(
         if design is not None
         else design_matrix(labels, motions, nu=nu, floor_aligned=floor_aligned)
     )
-    sol = nnls(d.a, d.b)
-    if not np.any(sol.w > 0.0):
+    w_fit, residual = optimize.nnls(d.a, d.b)
+    if not np.any(w_fit > 0.0):
         raise LabelsError(
             "the fit set every weight to zero: the labels are not explained by larger costs "
             "for bad transitions; check the labels"
         )
-    top = float(sol.w.max())
-    normalised = {g: float(w / top) for g, w in zip(d.groups, sol.w, strict=True)}
-    zeroed = tuple(g for g, w in zip(d.groups, sol.w, strict=True) if w == 0.0)
+    top = float(w_fit.max())
+    normalised = {g: float(w / top) for g, w in zip(d.groups, w_fit, strict=True)}
+    zeroed = tuple(g for g, w in zip(d.groups, w_fit, strict=True) if w == 0.0)
     n_bad = int(d.b.sum())
     provenance: dict[str, object] = {
         "method": "nnls (Lawson-Hanson), symmetric by role group, normalised to max 1",
@@ -280,16 +280,16 @@ def fit_weights(
         "n_bad": n_bad,
         "labels_sha256": labels_digest(d.labels),
         "clips": sorted({c for t in d.labels for c in (t.clip_a, t.clip_b)}),
-        "residual": float(sol.residual),
-        "raw_weights": {g: float(w) for g, w in zip(d.groups, sol.w, strict=True)},
+        "residual": float(residual),
+        "raw_weights": {g: float(w) for g, w in zip(d.groups, w_fit, strict=True)},
         "zeroed": list(zeroed),
     }
     weights = WeightSet(name=name, weights=normalised, nu=float(d.nu), provenance=provenance)
     bad = d.b > 0.5
     return FitResult(
         weights=weights,
-        raw=dict(zip(d.groups, map(float, sol.w), strict=True)),
-        residual=float(sol.residual),
+        raw=dict(zip(d.groups, map(float, w_fit), strict=True)),
+        residual=float(residual),
         zeroed=zeroed,
         design=d,
         auc=roc_auc(d.cost(weights), bad),

@@ -17,7 +17,6 @@ from scipy.spatial.transform import Rotation
 import stimuli
 from stimuli import quaternion as quat
 from stimuli.cost import (
-    CHORD2_COEFFS,
     CHORD2_F32_COEFFS,
     chord2_poly,
     cost_matrix,
