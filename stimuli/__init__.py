@@ -20,6 +20,7 @@ from stimuli.motion import Motion
 from stimuli.player_data import player_clip, validate_player_clip
 from stimuli.proposals import propose_candidates
 from stimuli.render import render_cut, render_frames
+from stimuli.reproduce import reproduce
 from stimuli.resample import resample
 from stimuli.roles import Role, map_roles, role_of, unmapped_joints
 from stimuli.search import (
@@ -68,6 +69,7 @@ __all__ = [
     "propose_candidates",
     "render_cut",
     "render_frames",
+    "reproduce",
     "resample",
     "role_of",
     "role_terms",

@@ -243,8 +243,18 @@ def _clean(value: Any) -> Any:
     return value
 
 
-def run_reproduce(directory: Path | None, out_dir: Path, *, fps: float = 30.0) -> dict[str, Any]:
-    """Run the pipeline and write the report; returns the results (also in results.json)."""
+def reproduce(
+    directory: str | Path | None, out_dir: str | Path, *, fps: float = 30.0
+) -> dict[str, Any]:
+    """The paper's whole pre-study pipeline on a BVH folder (``None``: generated motion).
+
+    Writes ``out_dir``/report.html, results.json, labels.csv, the fitted weight files, the
+    figures and the stimuli, and returns the results (the same numbers as results.json).
+    Frame rate ``fps`` (frames per second) is the rate every clip is resampled to. Works from a
+    notebook (``stimuli.reproduce("mocap/", "out/")``); ``transition-study reproduce`` calls it.
+    """
+    directory = Path(directory) if directory is not None else None
+    out_dir = Path(out_dir)
     start = time.perf_counter()
     out_dir.mkdir(parents=True, exist_ok=True)
     figs = out_dir / "figures"

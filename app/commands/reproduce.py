@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from stimuli.errors import StimuliError
-from stimuli.reproduce import run_reproduce
+from stimuli.reproduce import reproduce
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the pipeline; print where the report is and the headline numbers."""
     if args.directory is not None and not args.directory.is_dir():
         raise StimuliError(f"DIR {str(args.directory)!r} is not a folder of BVH files")
-    r = run_reproduce(args.directory, args.out)
+    r = reproduce(args.directory, args.out)
     out = sys.stdout
     out.write(f"labels: {r['labels']['n']} (synthetic, reference rater)\n")
     out.write(r["fit"]["table"] + "\n")
