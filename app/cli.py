@@ -16,6 +16,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "app.commands.run",
     "app.commands.demo",
     "app.commands.cost_matrix",
+    "app.commands.transitions",
     "app.commands.export",
     "app.commands.analyze",
     "app.commands.propose_labels",

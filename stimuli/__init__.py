@@ -16,6 +16,7 @@ from stimuli.errors import (
 )
 from stimuli.images import cost_matrix_image
 from stimuli.library import load_library
+from stimuli.library_search import library_transitions
 from stimuli.motion import Motion
 from stimuli.player_data import player_clip, validate_player_clip
 from stimuli.proposals import propose_candidates
@@ -60,6 +61,7 @@ __all__ = [
     "example_walk",
     "frame_features",
     "instruction_examples",
+    "library_transitions",
     "load_bvh",
     "load_library",
     "make_clip",

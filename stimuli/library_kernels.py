@@ -1,0 +1,412 @@
+"""Numba kernels of :mod:`stimuli.library_search`: cost blocks reduced to local minima.
+
+One call of :func:`run_chunk` handles a list of *items*; an item is rows ``i0 .. i1 - 1`` of
+clip A against every column of clip B (one clip pair, so a block never straddles a clip
+boundary). Per item it
+
+1. computes the float32 cost of rows ``i0 - 1 .. i1`` (a one-row halo above and below) and all
+   columns into a scratch block with a column of ``+inf`` on each side; rows outside the clip
+   and inadmissible cells are ``+inf`` too, so they are nobody's neighbour;
+2. scans rows ``i0 .. i1 - 1`` for *candidates*: finite cells no larger than their 8
+   neighbours plus ``2 eps`` (``eps`` bounds the float32 error, so every float64 local minimum
+   is a candidate);
+3. takes the candidates in increasing float32 cost, recomputes each and its admissible
+   neighbours in float64 with the arithmetic of :func:`stimuli.cost.cost_matrix`'s float64
+   kernel (same centring, same operation order: the same bits), keeps the true local minima
+   below the threshold, and stops once ``top_k`` are kept and the next float32 value is more
+   than ``eps`` above the ``top_k``-th float64 cost.
+
+The float32 part is the 4-row tile of :mod:`stimuli.cost` (the polynomial geodesic angle on
+the squared chord), serial here: parallelism comes from running chunks on several threads
+(the kernels release the GIL) or Dask workers. Numba is imported and the kernels compiled on
+first use (``cache=True``: later processes load the machine code).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+# rebound to the jitted versions before the kernels using them are compiled (_compiled())
+_poly32: Any = None
+_poly64: Any = None
+_rows32: Any = None
+_cost64: Any = None
+_is_min64: Any = None
+_admissible: Any = None
+_centres: Any = None
+_grow: Any = None
+_after: Any = None
+
+# no nnan/ninf: the scan compares against +inf
+_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
+
+def _poly32_py(m: Any, c: Any) -> Any:
+    # m G(m), G of degree 8 (c[0..8], highest first): the float32 squared geodesic angle
+    p = c[0]
+    p = p * m + c[1]
+    p = p * m + c[2]
+    p = p * m + c[3]
+    p = p * m + c[4]
+    p = p * m + c[5]
+    p = p * m + c[6]
+    p = p * m + c[7]
+    p = p * m + c[8]
+    return m * p
+
+
+def _poly64_py(m: Any, c: Any) -> Any:
+    # m G(m) with G's 17 coefficients, unrolled exactly as stimuli.cost's float64 kernel
+    p = c[0]
+    p = p * m + c[1]
+    p = p * m + c[2]
+    p = p * m + c[3]
+    p = p * m + c[4]
+    p = p * m + c[5]
+    p = p * m + c[6]
+    p = p * m + c[7]
+    p = p * m + c[8]
+    p = p * m + c[9]
+    p = p * m + c[10]
+    p = p * m + c[11]
+    p = p * m + c[12]
+    p = p * m + c[13]
+    p = p * m + c[14]
+    p = p * m + c[15]
+    p = p * m + c[16]
+    return m * p
+
+
+def _rows32_py(
+    f: Any, ga: int, n_rows: int, gb: int, nb: int, buf: Any, r_off: int
+) -> None:  # pragma: no cover - compiled by numba
+    # float32 cost of library rows ga .. ga + n_rows - 1 against columns gb .. gb + nb - 1 into
+    # buf[r_off + r, 1 + j]; tiles of 4 rows x 512 columns (B's values loaded once for 4 rows)
+    root, quat, omega, root_t, quat_t, omega_t, w, c = f
+    n_root = root.shape[1]
+    n_q = quat.shape[1]
+    two = c[9]
+    four = c[10]
+    block = 512
+    acc0 = np.empty(block, dtype=np.float32)
+    acc1 = np.empty(block, dtype=np.float32)
+    acc2 = np.empty(block, dtype=np.float32)
+    acc3 = np.empty(block, dtype=np.float32)
+    for t in range(0, n_rows, 4):
+        rows = min(4, n_rows - t)
+        i0 = ga + t
+        i1 = ga + t + min(1, rows - 1)
+        i2 = ga + t + min(2, rows - 1)
+        i3 = ga + t + min(3, rows - 1)
+        for j0 in range(0, nb, block):
+            nbk = min(block, nb - j0)
+            c0 = gb + j0
+            for jj in range(nbk):
+                acc0[jj] = 0
+                acc1[jj] = 0
+                acc2[jj] = 0
+                acc3[jj] = 0
+            for d in range(n_root):
+                a0, a1, a2, a3 = root[i0, d], root[i1, d], root[i2, d], root[i3, d]
+                row = root_t[d, c0 : c0 + nbk]
+                for jj in range(nbk):
+                    b = row[jj]
+                    t0, t1, t2, t3 = a0 - b, a1 - b, a2 - b, a3 - b
+                    acc0[jj] += t0 * t0
+                    acc1[jj] += t1 * t1
+                    acc2[jj] += t2 * t2
+                    acc3[jj] += t3 * t3
+            for k in range(n_q):
+                wk = w[k]
+                p00, p01, p02, p03 = quat[i0, k, 0], quat[i0, k, 1], quat[i0, k, 2], quat[i0, k, 3]
+                p10, p11, p12, p13 = quat[i1, k, 0], quat[i1, k, 1], quat[i1, k, 2], quat[i1, k, 3]
+                p20, p21, p22, p23 = quat[i2, k, 0], quat[i2, k, 1], quat[i2, k, 2], quat[i2, k, 3]
+                p30, p31, p32, p33 = quat[i3, k, 0], quat[i3, k, 1], quat[i3, k, 2], quat[i3, k, 3]
+                o00, o01, o02 = omega[i0, k, 0], omega[i0, k, 1], omega[i0, k, 2]
+                o10, o11, o12 = omega[i1, k, 0], omega[i1, k, 1], omega[i1, k, 2]
+                o20, o21, o22 = omega[i2, k, 0], omega[i2, k, 1], omega[i2, k, 2]
+                o30, o31, o32 = omega[i3, k, 0], omega[i3, k, 1], omega[i3, k, 2]
+                qb0 = quat_t[k, 0, c0 : c0 + nbk]
+                qb1 = quat_t[k, 1, c0 : c0 + nbk]
+                qb2 = quat_t[k, 2, c0 : c0 + nbk]
+                qb3 = quat_t[k, 3, c0 : c0 + nbk]
+                ob0 = omega_t[k, 0, c0 : c0 + nbk]
+                ob1 = omega_t[k, 1, c0 : c0 + nbk]
+                ob2 = omega_t[k, 2, c0 : c0 + nbk]
+                for jj in range(nbk):
+                    b0, b1, b2, b3 = qb0[jj], qb1[jj], qb2[jj], qb3[jj]
+                    e0, e1, e2 = ob0[jj], ob1[jj], ob2[jj]
+                    f0, f1, f2, f3 = p00 - b0, p01 - b1, p02 - b2, p03 - b3
+                    g0, g1, g2, g3 = p10 - b0, p11 - b1, p12 - b2, p13 - b3
+                    h0, h1, h2, h3 = p20 - b0, p21 - b1, p22 - b2, p23 - b3
+                    l0, l1, l2, l3 = p30 - b0, p31 - b1, p32 - b2, p33 - b3
+                    q0 = f0 * f0 + f1 * f1 + f2 * f2 + f3 * f3
+                    q1 = g0 * g0 + g1 * g1 + g2 * g2 + g3 * g3
+                    q2 = h0 * h0 + h1 * h1 + h2 * h2 + h3 * h3
+                    q3 = l0 * l0 + l1 * l1 + l2 * l2 + l3 * l3
+                    x0 = min(min(q0, four - q0), two)
+                    x1 = min(min(q1, four - q1), two)
+                    x2 = min(min(q2, four - q2), two)
+                    x3 = min(min(q3, four - q3), two)
+                    u0, u1, u2 = o00 - e0, o01 - e1, o02 - e2
+                    v0, v1, v2 = o10 - e0, o11 - e1, o12 - e2
+                    s0, s1, s2 = o20 - e0, o21 - e1, o22 - e2
+                    z0, z1, z2 = o30 - e0, o31 - e1, o32 - e2
+                    acc0[jj] += wk * _poly32(x0, c) + (u0 * u0 + u1 * u1 + u2 * u2)
+                    acc1[jj] += wk * _poly32(x1, c) + (v0 * v0 + v1 * v1 + v2 * v2)
+                    acc2[jj] += wk * _poly32(x2, c) + (s0 * s0 + s1 * s1 + s2 * s2)
+                    acc3[jj] += wk * _poly32(x3, c) + (z0 * z0 + z1 * z1 + z2 * z2)
+            out0 = buf[r_off + t, 1 + j0 : 1 + j0 + nbk]
+            for jj in range(nbk):
+                out0[jj] = acc0[jj]
+            if rows > 1:
+                buf[r_off + t + 1, 1 + j0 : 1 + j0 + nbk] = acc1[:nbk]
+            if rows > 2:
+                buf[r_off + t + 2, 1 + j0 : 1 + j0 + nbk] = acc2[:nbk]
+            if rows > 3:
+                buf[r_off + t + 3, 1 + j0 : 1 + j0 + nbk] = acc3[:nbk]
+
+
+def _cost64_py(g: Any, ga: int, gb: int, cr: Any, co: Any) -> float:  # pragma: no cover
+    # float64 D between library frames ga and gb, with the pair's centres cr (L,) and co (K, 3):
+    # the operations of stimuli.cost's float64 kernel in its order (bit-identical values)
+    root, quat, omega, w, c = g
+    lim = c[17] + c[17]
+    acc = 0.0
+    for d in range(root.shape[1]):
+        t = (root[ga, d] - cr[d]) - (root[gb, d] - cr[d])
+        acc += t * t
+    for k in range(quat.shape[1]):
+        wk = w[k]
+        p0, p1, p2, p3 = quat[ga, k, 0], quat[ga, k, 1], quat[ga, k, 2], quat[ga, k, 3]
+        b0, b1, b2, b3 = quat[gb, k, 0], quat[gb, k, 1], quat[gb, k, 2], quat[gb, k, 3]
+        d0, d1, d2, d3 = p0 - b0, p1 - b1, p2 - b2, p3 - b3
+        s0, s1, s2, s3 = p0 + b0, p1 + b1, p2 + b2, p3 + b3
+        chord2 = min(
+            d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3, s0 * s0 + s1 * s1 + s2 * s2 + s3 * s3, lim
+        )
+        u0 = (omega[ga, k, 0] - co[k, 0]) - (omega[gb, k, 0] - co[k, 0])
+        u1 = (omega[ga, k, 1] - co[k, 1]) - (omega[gb, k, 1] - co[k, 1])
+        u2 = (omega[ga, k, 2] - co[k, 2]) - (omega[gb, k, 2] - co[k, 2])
+        acc += wk * _poly64(chord2, c) + (u0 * u0 + u1 * u1 + u2 * u2)
+    return acc
+
+
+def _admissible_py(i: int, j: int, reg: Any) -> bool:  # pragma: no cover
+    # reg = (i_lo, i_hi, j_lo, j_hi, gap): inclusive bounds, gap > 0 only for a clip with itself
+    if i < reg[0] or i > reg[1] or j < reg[2] or j > reg[3]:
+        return False
+    return not (reg[4] > 0 and abs(i - j) < reg[4])
+
+
+def _is_min64_py(
+    g: Any, sa: int, sb: int, i: int, j: int, d: float, reg: Any, cr: Any, co: Any
+) -> bool:  # pragma: no cover - compiled by numba
+    # whether no admissible 8-neighbour of (i, j) has a lower float64 cost than d
+    for di in range(-1, 2):
+        for dj in range(-1, 2):
+            if (
+                (di != 0 or dj != 0)
+                and _admissible(i + di, j + dj, reg)
+                and _cost64(g, sa + i + di, sb + j + dj, cr, co) < d
+            ):
+                return False
+    return True
+
+
+def _after_py(i: int, j: int, ti: int, tj: int) -> bool:  # pragma: no cover
+    # whether cell (i, j) comes after (ti, tj) in row-major order
+    return i > ti or (i == ti and j > tj)
+
+
+def _centres_py(lo: Any, hi: Any, a: int, b: int, n_root: int, n_q: int) -> tuple[Any, Any]:
+    # the pair's centres as stimuli.cost._prepare makes them: 0.5 (min + max) over both clips
+    mid = 0.5 * (np.minimum(lo[a], lo[b]) + np.maximum(hi[a], hi[b]))
+    return mid[:n_root].copy(), mid[n_root:].copy().reshape(n_q, 3)
+
+
+def _grow_py(arr: Any, size: int) -> Any:  # pragma: no cover
+    out = np.empty(max(2 * arr.shape[0], size), dtype=arr.dtype)
+    out[: arr.shape[0]] = arr
+    return out
+
+
+def _run_chunk_py(
+    f32: Any,
+    g64: Any,
+    lo: Any,
+    hi: Any,
+    starts: Any,
+    items: Any,
+    regions: Any,
+    eps: float,
+    top_k: int,
+    threshold: float,
+) -> Any:  # pragma: no cover - compiled by numba
+    inf = np.float32(np.inf)
+    tol2 = 2.0 * eps
+    n_root = g64[0].shape[1]
+    n_q = g64[1].shape[1]
+    cap = 1024
+    o_item = np.empty(cap, dtype=np.int64)
+    o_i = np.empty(cap, dtype=np.int64)
+    o_j = np.empty(cap, dtype=np.int64)
+    o_c = np.empty(cap, dtype=np.float64)
+    n_out = 0
+    c_i = np.empty(256, dtype=np.int64)
+    c_j = np.empty(256, dtype=np.int64)
+    c_v = np.empty(256, dtype=np.float64)
+    keep = max(top_k, 1)
+    k_i = np.empty(keep, dtype=np.int64)
+    k_j = np.empty(keep, dtype=np.int64)
+    k_c = np.empty(keep, dtype=np.float64)
+    for it in range(items.shape[0]):
+        a, b, i0, i1 = items[it, 0], items[it, 1], items[it, 2], items[it, 3]
+        reg = regions[it]
+        sa, sb = starts[a], starts[b]
+        na, nb = starts[a + 1] - sa, starts[b + 1] - sb
+        cr, co = _centres(lo, hi, a, b, n_root, n_q)
+        # 1. the float32 block with its halo rows and +inf columns on both sides
+        buf = np.full((i1 - i0 + 2, nb + 2), inf, dtype=np.float32)
+        r_lo, r_hi = max(i0 - 1, 0), min(i1 + 1, na)
+        _rows32(f32, sa + r_lo, r_hi - r_lo, sb, nb, buf, r_lo - (i0 - 1))
+        for r in range(r_hi - r_lo):
+            i = r_lo + r
+            row = buf[r_lo - (i0 - 1) + r]
+            if i < reg[0] or i > reg[1]:
+                row[:] = inf
+                continue
+            row[1 : reg[2] + 1] = inf
+            row[reg[3] + 2 :] = inf
+            if reg[4] > 0:
+                row[max(i - reg[4] + 1, 0) + 1 : min(i + reg[4], nb) + 1] = inf
+        # 2. candidates, row-major
+        n_c = 0
+        level32 = threshold + eps
+        nbmin = np.empty(nb + 2, dtype=np.float32)
+        for i in range(max(i0, reg[0]), min(i1, reg[1] + 1)):
+            up, cur, dn = buf[i - i0], buf[i - i0 + 1], buf[i - i0 + 2]
+            for jj in range(1, nb + 1):
+                m1 = min(min(up[jj - 1], up[jj]), min(up[jj + 1], cur[jj - 1]))
+                m2 = min(min(cur[jj + 1], dn[jj - 1]), min(dn[jj], dn[jj + 1]))
+                nbmin[jj] = min(m1, m2)
+            for jj in range(1, nb + 1):
+                v = cur[jj]
+                if v < inf and v <= nbmin[jj] + tol2 and v <= level32:
+                    if n_c == c_i.shape[0]:
+                        c_i, c_j, c_v = (
+                            _grow(c_i, n_c + 1),
+                            _grow(c_j, n_c + 1),
+                            _grow(c_v, n_c + 1),
+                        )
+                    c_i[n_c], c_j[n_c], c_v[n_c] = i, jj - 1, v
+                    n_c += 1
+        # 3. float64 check in increasing float32 cost
+        order = np.argsort(c_v[:n_c], kind="mergesort")
+        n_k = 0
+        for o in order:
+            v32 = c_v[o]
+            if v32 - eps >= threshold:
+                break
+            if top_k > 0 and n_k == top_k and v32 - eps > k_c[n_k - 1]:
+                break
+            i, j = c_i[o], c_j[o]
+            d = _cost64(g64, sa + i, sb + j, cr, co)
+            if d >= threshold:
+                continue
+            if top_k > 0 and n_k == top_k:
+                last = n_k - 1
+                if d > k_c[last] or (d == k_c[last] and _after(i, j, k_i[last], k_j[last])):
+                    continue
+            if not _is_min64(g64, sa, sb, i, j, d, reg, cr, co):
+                continue
+            if top_k > 0:
+                # insert (d, i, j) into the sorted top-k list
+                p = min(n_k, top_k - 1)
+                while p > 0 and (
+                    k_c[p - 1] > d or (k_c[p - 1] == d and _after(k_i[p - 1], k_j[p - 1], i, j))
+                ):
+                    if p < top_k:
+                        k_i[p], k_j[p], k_c[p] = k_i[p - 1], k_j[p - 1], k_c[p - 1]
+                    p -= 1
+                k_i[p], k_j[p], k_c[p] = i, j, d
+                n_k = min(n_k + 1, top_k)
+            else:
+                if n_out == o_i.shape[0]:
+                    o_item, o_i = _grow(o_item, n_out + 1), _grow(o_i, n_out + 1)
+                    o_j, o_c = _grow(o_j, n_out + 1), _grow(o_c, n_out + 1)
+                o_item[n_out], o_i[n_out], o_j[n_out], o_c[n_out] = it, i, j, d
+                n_out += 1
+        for p in range(n_k):
+            if n_out == o_i.shape[0]:
+                o_item, o_i = _grow(o_item, n_out + 1), _grow(o_i, n_out + 1)
+                o_j, o_c = _grow(o_j, n_out + 1), _grow(o_c, n_out + 1)
+            o_item[n_out], o_i[n_out], o_j[n_out], o_c[n_out] = it, k_i[p], k_j[p], k_c[p]
+            n_out += 1
+    return o_item[:n_out].copy(), o_i[:n_out].copy(), o_j[:n_out].copy(), o_c[:n_out].copy()
+
+
+@functools.cache
+def _compiled() -> Callable[..., Any]:
+    """The jitted :func:`run_chunk` body (compiled on first use, cached on disk)."""
+    global _poly32, _poly64, _rows32, _cost64, _is_min64, _admissible, _centres, _grow, _after
+    import numba
+
+    _poly32 = numba.njit(inline="always", fastmath=True, cache=True)(_poly32_py)
+    _poly64 = numba.njit(inline="always", cache=True)(_poly64_py)
+    _rows32 = numba.njit(nogil=True, fastmath=True, cache=True)(_rows32_py)
+    _cost64 = numba.njit(nogil=True, cache=True)(_cost64_py)
+    _admissible = numba.njit(inline="always", cache=True)(_admissible_py)
+    _is_min64 = numba.njit(nogil=True, cache=True)(_is_min64_py)
+    _centres = numba.njit(nogil=True, cache=True)(_centres_py)
+    _grow = numba.njit(nogil=True, cache=True)(_grow_py)
+    _after = numba.njit(inline="always", cache=True)(_after_py)
+    run: Callable[..., Any] = numba.njit(nogil=True, cache=True)(_run_chunk_py)
+    return run
+
+
+def run_chunk(
+    f32: tuple[np.ndarray[Any, Any], ...],
+    g64: tuple[np.ndarray[Any, Any], ...],
+    lo: np.ndarray[Any, Any],
+    hi: np.ndarray[Any, Any],
+    starts: np.ndarray[Any, Any],
+    items: np.ndarray[Any, Any],
+    regions: np.ndarray[Any, Any],
+    eps: float,
+    top_k: int,
+    threshold: float,
+) -> tuple[np.ndarray[Any, Any], ...]:
+    """The kept local minima of ``items``: ``(item, i, j, cost)`` arrays (see the docstring).
+
+    Parameters
+    ----------
+    f32
+        ``(root, quat, omega, root_t, quat_t, omega_t, w, consts)``: the library's float32
+        kernel inputs (frames concatenated; ``*_t`` transposed, frames last).
+    g64
+        ``(root, quat, omega, w, consts)``: uncentred float64 inputs of the exact recheck.
+    lo, hi
+        ``(clips, L + 3 K)`` per clip minimum and maximum of the linear features (root, then
+        the scaled angular velocities), for the pair centres.
+    starts
+        ``(clips + 1,)`` first library frame of each clip, then the total.
+    items
+        ``(n, 4)`` int64 rows ``(clip a, clip b, i0, i1)``.
+    regions
+        ``(n, 5)`` int64 admissible region ``(i_lo, i_hi, j_lo, j_hi, gap)`` (inclusive).
+    eps
+        Bound on the float32 error, cost units.
+    top_k
+        Minima kept per item (0: all below ``threshold``).
+    threshold
+        Keep costs strictly below this (``inf``: no threshold).
+    """
+    out: tuple[np.ndarray[Any, Any], ...] = _compiled()(
+        f32, g64, lo, hi, starts, items, regions, float(eps), int(top_k), float(threshold)
+    )
+    return out

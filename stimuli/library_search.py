@@ -1,0 +1,355 @@
+"""Transitions across a whole motion library: the local minima of every clip pair's cost matrix.
+
+For every ordered pair of clips ``(A, B)`` (a clip with itself too) the cells of the Lee cost
+matrix ``D`` (:func:`stimuli.cost.cost_matrix`) that are *local minima*: admissible and no
+larger than any of their admissible 8 neighbours in the same pair's matrix (cells outside the
+matrix or inadmissible do not count, so the global minimum of every pair's admissible cells is
+always one, and equals :func:`stimuli.optimal_transition`'s). Admissible, as
+:func:`stimuli.search.admissible_mask`: ``i >= c`` and ``j <= n_b - c`` for ``context_s``
+(``c`` frames, default 0), ``|i - j| >= round(min_gap_s * fps)`` for a clip with itself, and
+no cell within ``edge_frames`` of either clip's ends. Kept per pair: the ``top_k`` lowest
+and/or (with both: among) all with a cost strictly below ``threshold``; ties by ``i``, ``j``.
+
+One library-level computation, not a loop over per-pair calls: the per-frame features of all
+clips are made once and concatenated; the work is cut into *items* (rows of one clip against
+all columns of another, about 2^17 cells) grouped into chunks of about 1.7e7 cells. Each item's
+float32 block is computed with a one-row halo, reduced to its candidate minima on the spot and
+rechecked in float64 (:mod:`stimuli.library_kernels`), so no more than one block per thread is
+ever held: memory is O(frames + results). The float64 costs are bit-identical to
+``cost_matrix(..., dtype=np.float64)`` of the pair when both clips have the library's joints.
+The float32 pass is only a filter: its error is bounded by ``eps = F32_BOUND * U``
+(:mod:`stimuli.library_features`; ``U`` bounds every cell of the library), so the rows are
+those of full float64 matrices.
+
+Chunks run on ``threads`` threads of this process (the kernels release the GIL) or, with
+``dask=ADDRESS`` (``"local:N"`` for a local cluster of N one-thread workers), as Dask tasks:
+see :mod:`stimuli.library_dask`. Both give identical rows.
+
+Joints: the library compares the joints (by role key) that every clip has among those with a
+positive weight; a pair of clips sharing more joints than the whole library gets fewer terms
+than :func:`cost_matrix` of that pair alone. Units as :mod:`stimuli.cost`: frames 0-based at
+the library's frame rate, costs in cost units.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from stimuli.errors import SearchError
+from stimuli.library_features import LibraryFeatures, library_features
+from stimuli.library_kernels import run_chunk
+from stimuli.motion import Motion
+from stimuli.search import seconds_to_frames
+from stimuli.weights import OPTIMIZED, WeightSet
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+log = logging.getLogger(__name__)
+
+IntArray = npt.NDArray[np.int64]
+FloatArray = npt.NDArray[np.float64]
+Progress = Callable[[int, int], None]
+"""``progress(cells_done, cells_total)`` after each chunk."""
+
+COLUMNS = ("clip_a", "frame_i", "clip_b", "frame_j", "cost", "rank")
+"""The columns of :func:`library_transitions`' table."""
+
+ITEM_CELLS = 1 << 17
+"""Cells per item (rows of clip A x all columns of clip B): a 512 KiB float32 block."""
+
+CHUNK_CELLS = 1 << 24
+"""Cells per chunk (one task): about 0.1-0.3 s on one core."""
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """The work of one run: items ``(a, b, i0, i1)``, their admissible regions, chunks."""
+
+    items: IntArray
+    regions: IntArray
+    chunks: tuple[slice, ...]
+    cells: IntArray  # (chunks,) cells computed per chunk
+
+    @property
+    def total_cells(self) -> int:
+        """Cells computed in all."""
+        return int(self.cells.sum())
+
+
+def plan_items(
+    lib: LibraryFeatures,
+    pairs: Sequence[tuple[int, int]],
+    fps: float,
+    *,
+    context_s: float,
+    min_gap_s: float,
+    edge_frames: int,
+    item_cells: int | None = None,
+    chunk_cells: int | None = None,
+) -> Plan:
+    """Cut the pairs' admissible rows into items and the items into chunks.
+
+    ``item_cells`` and ``chunk_cells`` default to :data:`ITEM_CELLS` and :data:`CHUNK_CELLS`
+    (read at call time); an item has at least 8 rows.
+    """
+    item_cells = ITEM_CELLS if item_cells is None else item_cells
+    chunk_cells = CHUNK_CELLS if chunk_cells is None else chunk_cells
+    c = seconds_to_frames(context_s, fps, "context_s")
+    g = seconds_to_frames(min_gap_s, fps, "min_gap_s")
+    e = edge_frames
+    items: list[tuple[int, int, int, int]] = []
+    regions: list[tuple[int, int, int, int, int]] = []
+    n = np.diff(lib.starts)
+    for a, b in pairs:
+        na, nb = int(n[a]), int(n[b])
+        reg = (max(c, e), na - 1 - e, e, min(nb - c, nb - 1 - e), g if a == b else 0)
+        if reg[0] > reg[1] or reg[2] > reg[3]:
+            continue
+        rows = max(8, item_cells // max(nb, 1) // 4 * 4)
+        for i0 in range(reg[0], reg[1] + 1, rows):
+            items.append((a, b, i0, min(i0 + rows, reg[1] + 1)))
+            regions.append(reg)
+    arr = np.array(items, dtype=np.int64).reshape(-1, 4)
+    cells = (arr[:, 3] - arr[:, 2]) * n[arr[:, 1]]
+    chunks: list[slice] = []
+    sizes: list[int] = []
+    start, acc = 0, 0
+    for k, cnt in enumerate(cells.tolist()):
+        acc += cnt
+        if acc >= chunk_cells or k == len(cells) - 1:
+            chunks.append(slice(start, k + 1))
+            sizes.append(acc)
+            start, acc = k + 1, 0
+    return Plan(
+        items=arr,
+        regions=np.array(regions, dtype=np.int64).reshape(-1, 5),
+        chunks=tuple(chunks),
+        cells=np.array(sizes, dtype=np.int64),
+    )
+
+
+def chunk_minima(
+    lib: LibraryFeatures, plan: Plan, k: int, top_k: int, threshold: float
+) -> tuple[IntArray, IntArray, IntArray, IntArray, FloatArray]:
+    """The kept minima of chunk ``k``: ``(clip a, clip b, i, j, cost)`` arrays."""
+    sl = plan.chunks[k]
+    items = plan.items[sl]
+    it, i, j, cost = run_chunk(
+        lib.f32, lib.g64, lib.lo, lib.hi, lib.starts, items, plan.regions[sl],
+        lib.eps, top_k, threshold,
+    )  # fmt: skip
+    return items[it, 0], items[it, 1], i, j, cost
+
+
+def _run_threads(
+    lib: LibraryFeatures,
+    plan: Plan,
+    top_k: int,
+    threshold: float,
+    threads: int,
+    done: Callable[[int], None],
+) -> list[tuple[npt.NDArray[Any], ...]]:
+    results: list[tuple[npt.NDArray[Any], ...]] = [()] * len(plan.chunks)
+    if not plan.chunks:
+        return results
+    results[0] = chunk_minima(lib, plan, 0, top_k, threshold)  # compiles / loads the kernel
+    done(0)
+    with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="transitions") as pool:
+        futures: dict[Future[Any], int] = {
+            pool.submit(chunk_minima, lib, plan, k, top_k, threshold): k
+            for k in range(1, len(plan.chunks))
+        }
+        pending = set(futures)
+        try:
+            while pending:
+                finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    results[futures[fut]] = fut.result()
+                    done(futures[fut])
+        except BaseException:
+            for fut in pending:
+                fut.cancel()
+            raise
+    return results
+
+
+def _table(
+    lib: LibraryFeatures, results: Sequence[tuple[npt.NDArray[Any], ...]], top_k: int
+) -> pd.DataFrame:
+    import pandas as pd  # imported here: pandas takes a while to import
+
+    parts = [r for r in results if len(r)]
+    if parts:
+        a, b, i, j, cost = (np.concatenate(x) for x in zip(*parts, strict=True))
+    else:
+        a = b = i = j = np.zeros(0, dtype=np.int64)
+        cost = np.zeros(0)
+    order = np.lexsort((j, i, cost, b, a))
+    a, b, i, j, cost = a[order], b[order], i[order], j[order], cost[order]
+    pair = a * len(lib.names) + b
+    first = np.r_[True, pair[1:] != pair[:-1]] if pair.size else np.zeros(0, dtype=bool)
+    group_start = np.maximum.accumulate(np.where(first, np.arange(pair.size), 0))
+    rank = np.arange(pair.size) - group_start + 1
+    keep = rank <= top_k if top_k > 0 else np.ones(pair.size, dtype=bool)
+    names = np.array(lib.names, dtype=object)
+    return pd.DataFrame(
+        {
+            "clip_a": names[a[keep]],
+            "frame_i": i[keep].astype(np.int64),
+            "clip_b": names[b[keep]],
+            "frame_j": j[keep].astype(np.int64),
+            "cost": cost[keep].astype(np.float64),
+            "rank": rank[keep].astype(np.int64),
+        },
+        columns=list(COLUMNS),
+    )
+
+
+def _pair_indices(
+    names: Sequence[str], pairs: Sequence[tuple[str, str]] | None
+) -> list[tuple[int, int]]:
+    if pairs is None:
+        return [(a, b) for a in range(len(names)) for b in range(len(names))]
+    index = {n: k for k, n in enumerate(names)}
+    out: list[tuple[int, int]] = []
+    for a, b in pairs:
+        for n in (a, b):
+            if n not in index:
+                raise SearchError(f"clip pair ({a!r}, {b!r}): no clip {n!r} in the library")
+        out.append((index[a], index[b]))
+    return list(dict.fromkeys(out))
+
+
+def _check_selection(top_k: int | None, threshold: float | None) -> tuple[int, float]:
+    if top_k is None and threshold is None:
+        raise SearchError("give top_k, threshold or both: all local minima would be unbounded")
+    if top_k is not None and (isinstance(top_k, bool) or not isinstance(top_k, int) or top_k < 1):
+        raise SearchError(f"top_k must be a positive integer (minima per clip pair), got {top_k!r}")
+    if threshold is not None and (
+        isinstance(threshold, bool)
+        or not isinstance(threshold, int | float)
+        or math.isnan(threshold)
+    ):
+        raise SearchError(f"threshold must be a number (cost units), got {threshold!r}")
+    return (0 if top_k is None else top_k), (math.inf if threshold is None else float(threshold))
+
+
+def library_transitions(
+    motions: Mapping[str, Motion] | Sequence[Motion],
+    *,
+    weights: WeightSet = OPTIMIZED,
+    nu: float | None = None,
+    top_k: int | None = 10,
+    threshold: float | None = None,
+    min_gap_s: float = 1.0,
+    context_s: float = 0.0,
+    edge_frames: int = 0,
+    pairs: Sequence[tuple[str, str]] | None = None,
+    floor_aligned: bool = True,
+    dask: str | None = None,
+    threads: int | None = None,
+    progress: bool | None = None,
+    on_progress: Progress | None = None,
+) -> pd.DataFrame:
+    """The best local minima of the cost matrix of every ordered clip pair of a library.
+
+    Parameters
+    ----------
+    motions
+        The clips (name -> motion, or motions named by ``Motion.name``), one frame rate.
+    weights, nu, floor_aligned
+        The cost, as for :func:`stimuli.cost_matrix` (``nu=None``: ``weights.nu``).
+    top_k
+        Minima kept per clip pair, lowest first (``None``: all below ``threshold``).
+    threshold
+        Keep only minima with a cost strictly below this, cost units (``None``: no bound).
+    min_gap_s, context_s, edge_frames
+        Admissibility (see the module docstring): seconds, seconds, frames.
+    pairs
+        Ordered ``(clip a, clip b)`` name pairs to search (default: all, itself included).
+    dask
+        Run the chunks on Dask: a scheduler address (``tcp://host:8786``) or ``"local:N"``.
+    threads
+        Threads of this process (default: the CPUs this process may use); ignored with dask.
+    progress
+        tqdm bar on stderr with cells/s and ETA: ``None`` when stderr is a terminal.
+    on_progress
+        ``on_progress(cells_done, cells_total)`` after each chunk.
+
+    Returns
+    -------
+    DataFrame
+        Columns ``clip_a, frame_i, clip_b, frame_j, cost, rank`` (rank 1 = the pair's lowest,
+        float64 cost), sorted by clip pair (library order) and rank.
+
+    Raises
+    ------
+    SearchError
+        Bad arguments, an empty library, clips at different frame rates or up axes.
+    WeightsError
+        A clip without any joint whose role group has a positive weight.
+    KeyboardInterrupt
+        Passed on after the running chunks finish (no partial table).
+    """
+    k, thr = _check_selection(top_k, threshold)
+    if isinstance(edge_frames, bool) or not isinstance(edge_frames, int) or edge_frames < 0:
+        raise SearchError(f"edge_frames must be an integer >= 0, got {edge_frames!r}")
+    lib_motions = dict(motions) if isinstance(motions, Mapping) else {m.name: m for m in motions}
+    if not isinstance(motions, Mapping) and len(lib_motions) != len(motions):
+        raise SearchError("two motions have the same name; pass a mapping name -> motion")
+    lib = library_features(lib_motions, weights=weights, nu=nu, floor_aligned=floor_aligned)
+    fps = next(iter(lib_motions.values())).fps
+    plan = plan_items(
+        lib,
+        _pair_indices(lib.names, pairs),
+        fps,
+        context_s=context_s,
+        min_gap_s=min_gap_s,
+        edge_frames=edge_frames,
+    )
+    total = plan.total_cells
+    log.info(
+        "transitions: %d clips, %d frames, %d clip pairs, %.3g cells in %d chunks",
+        len(lib.names), lib.n_frames, len({(a, b) for a, b, _, _ in plan.items.tolist()}),
+        total, len(plan.chunks),
+    )  # fmt: skip
+    show = progress if progress is not None else bool(getattr(sys.stderr, "isatty", bool)())
+    bar: Any = None
+    if show:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, unit="cell", unit_scale=True, desc="transitions", file=sys.stderr)
+    count = [0]
+
+    def done(chunk: int) -> None:
+        count[0] += int(plan.cells[chunk])
+        if bar is not None:
+            bar.update(int(plan.cells[chunk]))
+        if on_progress is not None:
+            on_progress(count[0], total)
+
+    try:
+        if dask is not None:
+            from stimuli.library_dask import run_dask
+
+            results = run_dask(dask, lib, plan, k, thr, done)
+        else:
+            n = threads if threads is not None else len(os.sched_getaffinity(0))
+            if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+                raise SearchError(f"threads must be a positive integer, got {threads!r}")
+            results = _run_threads(lib, plan, k, thr, n, done)
+    finally:
+        if bar is not None:
+            bar.close()
+    return _table(lib, results, k)
