@@ -11,8 +11,9 @@ import numpy.typing as npt
 
 from stimuli import quaternion as quat
 from stimuli.errors import ShapeError, UnknownJointError
-from stimuli.roles import Role, map_roles, unmapped_joints
+from stimuli.roles import Role, unmapped_joints
 from stimuli.skeleton import Skeleton
+from stimuli.skeleton_roles import assign_roles
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -41,7 +42,11 @@ class Motion:
         Metres per length unit of the source file (0.01 for centimetres); :func:`save_bvh`
         writes lengths back in that unit.
     roles
-        Joint name -> :class:`Role` (built from the names when not given).
+        Joint name -> :class:`Role`; when not given, read off the hierarchy with the names as
+        hints (:func:`stimuli.skeleton_roles.assign_roles`).
+    role_notes
+        Where the role recognition had to choose (a name and the structure disagreed, a
+        fallback to names): one line each, for the user to see.
     """
 
     skeleton: Skeleton
@@ -52,6 +57,7 @@ class Motion:
     up_axis: Literal["y", "z"] = "y"
     unit_m: float = 1.0
     roles: Mapping[str, Role] = field(default_factory=dict)
+    role_notes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         j = self.skeleton.n_joints
@@ -72,8 +78,12 @@ class Motion:
         object.__setattr__(self, "translations", t)
         object.__setattr__(self, "rotations", r)
         object.__setattr__(self, "fps", float(self.fps))
-        roles = dict(self.roles) if self.roles else map_roles(self.skeleton.names)
-        object.__setattr__(self, "roles", roles)
+        if self.roles:
+            object.__setattr__(self, "roles", dict(self.roles))
+        else:
+            found = assign_roles(self.skeleton)
+            object.__setattr__(self, "roles", found.roles)
+            object.__setattr__(self, "role_notes", tuple(self.role_notes) or found.notes)
 
     # -- sizes ------------------------------------------------------------------------------
     @property

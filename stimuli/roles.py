@@ -70,109 +70,101 @@ class Role(StrEnum):
 ROLE_GROUPS: tuple[str, ...] = tuple(dict.fromkeys(r.group for r in Role))
 """Every role group, midline first, in body order (``pelvis, spine, ..., eye``)."""
 
-# Exact names (lower-cased, prefix stripped) -> role. Side-specific names are generated from
-# templates with {s} = side marker below.
+# Name hints. Exact names (lower-cased, separators and prefixes stripped) -> role. Names are
+# only hints: :func:`stimuli.skeleton_roles.assign_roles` decides from the hierarchy and uses
+# them where the structure leaves a choice, and for left and right.
 _MIDLINE: dict[str, Role] = {
-    # Bandai / generic
     "hips": Role.PELVIS,
     "hip": Role.PELVIS,  # CMU DAZ: the root is "hip", the thighs are lThigh/rThigh
     "pelvis": Role.PELVIS,
     "spine": Role.SPINE,
+    "spinenaval": Role.SPINE,  # Azure Kinect
     "spine1": Role.CHEST,
     "spine2": Role.CHEST,
+    "spine3": Role.CHEST,
+    "spinechest": Role.CHEST,  # Azure Kinect
     "lowerback": Role.SPINE,
     "upperback": Role.CHEST,
     "thorax": Role.CHEST,
     "abdomen": Role.SPINE,
+    "waist": Role.SPINE,
     "chest": Role.CHEST,
+    "chest2": Role.CHEST,
+    "chest3": Role.CHEST,
+    "chest4": Role.CHEST,
     "upperchest": Role.CHEST,
     "neck": Role.NECK,
     "neck1": Role.NECK,
+    "neck01": Role.NECK,  # Unreal mannequin
     "lowerneck": Role.NECK,
     "upperneck": Role.NECK,
     "head": Role.HEAD,
+} | {f"spine0{k}": Role.SPINE for k in range(1, 6)}  # Unreal spine_01 .. spine_05
+
+# Sided body-part words -> role group. Each is recognised with the side before it (LeftArm,
+# lShldr, l_hip, "Bip01 L Thigh") and after it (UpperArm_L, thigh_l, HIP_LEFT).
+_PARTS: dict[str, str] = {
+    "collar": "clavicle",
+    "clavicle": "clavicle",
+    "shldr": "shoulder",
+    "humerus": "shoulder",
+    "upperarm": "shoulder",
+    "uparm": "shoulder",
+    "shoulder": "shoulder",
+    "forearm": "elbow",
+    "lowerarm": "elbow",
+    "lowarm": "elbow",
+    "radius": "elbow",
+    "elbow": "elbow",
+    "hand": "wrist",
+    "wrist": "wrist",
+    "thigh": "hip",
+    "upleg": "hip",
+    "upperleg": "hip",
+    "femur": "hip",
+    "hip": "hip",
+    "shin": "knee",
+    "lowerleg": "knee",
+    "lowleg": "knee",
+    "calf": "knee",
+    "tibia": "knee",
+    "knee": "knee",
+    "foot": "ankle",
+    "ankle": "ankle",
+    "toe": "toe",
+    "toes": "toe",
+    "toe0": "toe",
+    "toebase": "toe",
+    "forefoot": "toe",
+    "ball": "toe",
+    "eye": "eye",
 }
 
+# Where one word means different things by convention (a name is only a hint; the structure
+# decides): Mixamo/HumanIK ``LeftShoulder`` and Bandai ``Shoulder_L`` are the collar bone,
+# while ``l_shoulder`` (SMPL, snake case) and ``SHOULDER_LEFT`` (Azure Kinect) are the upper
+# arm; ``LeftArm``/``LeftLeg`` (Mixamo) are the upper arm and the shin.
 _SIDED: dict[str, str] = {
-    # Bandai: Shoulder_L, UpperArm_L, LowerArm_L, Hand_L, UpperLeg_L, LowerLeg_L, Foot_L, Toes_L
-    "shoulder{S}": "clavicle",
-    "upperarm{S}": "shoulder",
-    "lowerarm{S}": "elbow",
-    "hand{S}": "wrist",
-    "upperleg{S}": "hip",
-    "lowerleg{S}": "knee",
-    "foot{S}": "ankle",
-    "toes{S}": "toe",
-    "toe{S}": "toe",
-    # CMU DAZ: lCollar lShldr lForeArm lHand lThigh lShin lFoot lButtock leftEye
-    "{s}collar": "clavicle",
-    "{s}shldr": "shoulder",
-    "{s}forearm": "elbow",
-    "{s}hand": "wrist",
-    "{s}thigh": "hip",
-    "{s}shin": "knee",
-    "{s}foot": "ankle",
-    "{s}toe": "toe",
-    # CMU ASF: lclavicle lhumerus lradius lwrist lhand lfemur ltibia lfoot ltoes
-    "{s}clavicle": "clavicle",
-    "{s}humerus": "shoulder",
-    "{s}radius": "elbow",
-    "{s}wrist": "wrist",
-    "{s}femur": "hip",
-    "{s}tibia": "knee",
-    "{s}toes": "toe",
-    # Mixamo / generic: LeftShoulder LeftArm LeftForeArm LeftHand LeftUpLeg LeftLeg LeftFoot
     "{side}shoulder": "clavicle",
+    "shoulder{S}": "clavicle",
     "{side}arm": "shoulder",
-    "{side}upperarm": "shoulder",
-    "{side}forearm": "elbow",
-    "{side}lowerarm": "elbow",
-    "{side}hand": "wrist",
-    "{side}upleg": "hip",
-    "{side}upperleg": "hip",
-    "{side}thigh": "hip",
-    "{side}hip": "hip",
     "{side}leg": "knee",
-    "{side}knee": "knee",
-    "{side}shin": "knee",
-    "{side}lowerleg": "knee",
-    "{side}foot": "ankle",
-    "{side}ankle": "ankle",
-    "{side}toebase": "toe",
-    "{side}toe": "toe",
-    "{side}toes": "toe",
-    "{side}eye": "eye",
-    "{side}collar": "clavicle",
-    "{side}clavicle": "clavicle",
-    "{side}elbow": "elbow",
-    "{side}wrist": "wrist",
-    # snake case: l_hip, hip_l, l_knee ...
-    "{s}hip": "hip",
-    "{s}knee": "knee",
-    "{s}ankle": "ankle",
-    "{s}elbow": "elbow",
-    "{s}shoulder": "shoulder",
-    "hip{S}": "hip",
-    "knee{S}": "knee",
-    "ankle{S}": "ankle",
-    "elbow{S}": "elbow",
-    "wrist{S}": "wrist",
-    "eye{S}": "eye",
 }
-
 _FINGER_RE = re.compile(
-    r"^(?:(?P<side>left|right|l|r))?(?:hand)?(?:thumb|index|mid|middle|ring|pinky|finger)\d*"
-    r"(?:(?P<suffix>l|r))?$"
+    r"^(?:(?P<side>left|right|l|r))?(?:hand)?(?:thumb|index|mid|middle|ring|pinky|finger|handtip)"
+    r"\d*(?:(?P<suffix>left|right|l|r))?$"
 )
-_PREFIX_RE = re.compile(r"^(?:mixamorig\d*:|bip\d*\s*|.*:)", re.IGNORECASE)
+_PREFIX_RE = re.compile(r"^(?:mixamorig\d*:|bip\d*\s*|character\d*_|.*:)", re.IGNORECASE)
 
 
 def _build_table() -> dict[str, Role]:
     table = dict(_MIDLINE)
-    for template, group in _SIDED.items():
-        for side, s, big in (("left", "l", "l"), ("right", "r", "r")):
-            key = template.format(side=side, s=s, S=big)
-            table.setdefault(key, Role(f"{group}_{side[0]}"))
+    for side, s in (("left", "l"), ("right", "r")):
+        for template, group in _SIDED.items():
+            table[template.format(side=side, S=s)] = Role(f"{group}_{s}")
+        for word, group in _PARTS.items():
+            for key in (f"{side}{word}", f"{s}{word}", f"{word}{side}", f"{word}{s}"):
+                table.setdefault(key, Role(f"{group}_{s}"))
     return table
 
 

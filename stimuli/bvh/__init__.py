@@ -48,8 +48,9 @@ from stimuli.bvh.parse import (
 from stimuli.bvh.write import euler_channels, save_bvh
 from stimuli.errors import BvhError, UnknownJointError
 from stimuli.motion import Motion
-from stimuli.roles import Role, load_role_map, map_roles
+from stimuli.roles import load_role_map
 from stimuli.skeleton import POSITION_CHANNELS, Skeleton
+from stimuli.skeleton_roles import RoleAssignment, assign_roles
 
 __all__ = ["euler_channels", "load_bvh", "save_bvh"]
 logger = logging.getLogger(__name__)
@@ -162,7 +163,8 @@ def load_bvh(
         metres. The result is recorded in ``Motion.unit_m``.
     role_map
         Explicit ``joint name -> role`` overrides (a mapping, or a TOML/JSON file read by
-        :func:`stimuli.roles.load_role_map`); other joints map by the built-in name schemes.
+        :func:`stimuli.roles.load_role_map`); they override everything. Other joints get their
+        roles from the hierarchy, names as hints (:func:`stimuli.skeleton_roles.assign_roles`).
     name
         The motion's name; default the file's stem (``""`` for text).
 
@@ -243,7 +245,7 @@ def load_bvh(
         end_sites=sites,
         euler_styles=tuple(styles),
     )
-    roles = _roles(skeleton.names, role_map)
+    found = _roles(skeleton, role_map)
     return Motion(
         skeleton=skeleton,
         translations=translations,
@@ -252,18 +254,23 @@ def load_bvh(
         name=stem if name is None else name,
         up_axis="y",
         unit_m=unit_m,
-        roles=roles,
+        roles=found.roles if found is not None else {},
+        role_notes=found.notes if found is not None else (),
     )
 
 
 def _roles(
-    names: tuple[str, ...], role_map: Mapping[str, str] | str | os.PathLike[str] | None
-) -> dict[str, Role]:
+    skeleton: Skeleton, role_map: Mapping[str, str] | str | os.PathLike[str] | None
+) -> RoleAssignment | None:
+    """The roles under an explicit ``role_map``; ``None`` leaves them to :class:`Motion`."""
     if role_map is None:
-        return {}
+        return None
+    names = skeleton.names
+    label = "mapping"
     where = ""
     if isinstance(role_map, str | os.PathLike):
         where = f"{role_map}: "
+        label = "mapping file"
         try:
             mapping: Mapping[str, str] = load_role_map(Path(role_map))
         except UnknownJointError:
@@ -276,6 +283,6 @@ def _roles(
     if missing:
         logger.warning("%srole map names joints the skeleton lacks: %s", where, missing)
     try:
-        return map_roles(names, mapping)
+        return assign_roles(skeleton, mapping, mapping_label=label)
     except UnknownJointError as exc:
         raise UnknownJointError(f"{where}{exc}") from None
