@@ -119,19 +119,30 @@ class _Tree:
             if not self.is_helper(k, chain[i + 1] if i + 1 < len(chain) else None)
         ]  # fmt: skip
 
-    def side(self, branch: int) -> str | None:
-        """``"l"``/``"r"`` by the majority of side hints in the subtree of ``branch``."""
-        votes = {"l": 0, "r": 0}
-        stack = [branch]
+    def side(self, branch: int, *, chain_only: bool = False) -> str | None:
+        """``"l"``/``"r"`` by the majority of side hints along the chain from ``branch``, else
+        (unless ``chain_only``: eyes on a head do not make the neck sided) in its subtree."""
+        tries = [self.chain(branch)] if chain_only else [self.chain(branch), self.subtree(branch)]
+        for joints in tries:
+            votes = {"l": 0, "r": 0}
+            for k in joints:
+                hint = self.hint[k]
+                if hint is not None and hint.side is not None and hint.group != "eye":
+                    votes[hint.side] += 1
+            if votes["l"] != votes["r"]:
+                return "l" if votes["l"] > votes["r"] else "r"
+            if votes["l"]:
+                return None
+        return None
+
+    def subtree(self, k: int) -> list[int]:
+        """``k`` and all its descendants."""
+        out, stack = [], [k]
         while stack:
-            k = stack.pop()
-            hint = self.hint[k]
-            if hint is not None and hint.side is not None:
-                votes[hint.side] += 1
-            stack.extend(self.children[k])
-        if votes["l"] == votes["r"]:
-            return None
-        return "l" if votes["l"] > votes["r"] else "r"
+            j = stack.pop()
+            out.append(j)
+            stack.extend(self.children[j])
+        return out
 
 
 class _Assigner:
@@ -199,10 +210,12 @@ class _Assigner:
         for neck in kids:
             pair = [c for c in kids if c != neck]
             a, b = pair
-            sides = {t.side(a), t.side(b)}
+            sides = {t.side(a, chain_only=True), t.side(b, chain_only=True)}
             mirror = float(np.linalg.norm(t.sk.offsets[a] + t.sk.offsets[b] * [-1, 1, 1]))
             mirror = min(mirror, float(np.linalg.norm(t.sk.offsets[a] - t.sk.offsets[b])))
-            score = (0.0 if sides == {"l", "r"} else 1e6) + abs(t.size[a] - t.size[b]) * 1e3
+            heads = any(t.hint[k] in (Role.NECK, Role.HEAD) for c in pair for k in t.chain(c))
+            score = (1e9 if heads else 0.0) + (0.0 if sides == {"l", "r"} else 1e6)
+            score += abs(t.size[a] - t.size[b]) * 1e3
             score += mirror - (t.size[a] + t.size[b]) * 1e-3
             if best is None or score < best[0]:
                 best = (score, pair, neck)
@@ -303,10 +316,10 @@ class _Assigner:
         neck = named[0] if named else 0
         self.put(real[neck], Role.NECK)
         heads = [i for i, k in enumerate(real) if i > neck and t.hint[k] == Role.HEAD]
-        if heads:
-            self.put(real[heads[0]], Role.HEAD)
-        elif len(real) - 1 > neck:
-            self.put(real[-1], Role.HEAD)
+        head = heads[0] if heads else (len(real) - 1 if len(real) - 1 > neck else None)
+        if head is not None:
+            self.put(real[head], Role.HEAD)
+            self.on_chain.difference_update(chain[chain.index(real[head]) + 1 :])
 
 
 def assign_roles(
