@@ -85,13 +85,23 @@ class Item(_Strict):
 
 
 class Completion(_Strict):
+    """What a participant gets at the end: a code or a redirect; a screened-out participant
+    (excluded at screening) may get their own code or redirect (Prolific's "screened out")."""
+
     code: str | None = Field(default=None, min_length=1, max_length=64)
     redirect_url: HttpUrl | None = None
+    screened_out_code: str | None = Field(default=None, min_length=1, max_length=64)
+    screened_out_redirect_url: HttpUrl | None = None
 
     @model_validator(mode="after")
     def _one_of(self) -> Self:
         if (self.code is None) == (self.redirect_url is None):
             raise ValueError("give exactly one of completion.code or completion.redirect_url")
+        if self.screened_out_code is not None and self.screened_out_redirect_url is not None:
+            raise ValueError(
+                "give at most one of completion.screened_out_code or "
+                "completion.screened_out_redirect_url"
+            )
         return self
 
 
