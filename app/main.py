@@ -11,9 +11,14 @@ from fastapi.staticfiles import StaticFiles
 from jinja2 import Environment, FileSystemLoader, select_autoescape
 
 from app.errors import BodySizeLimit, install_error_handlers
+from app.experimenter import (
+    accounts_pages,
+    participant_pages,
+    study_data_pages,
+    study_form_pages,
+)
 from app.experimenter import labelling_pages as labelling
 from app.experimenter import pages as dashboard
-from app.experimenter import participant_pages, study_data_pages
 from app.experimenter.auth import install_auth
 from app.participant import api
 from app.participant import pages as participant
@@ -77,6 +82,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.mount("/static", StaticFiles(directory=PACKAGE_DIR / "static"), name="static")
     app.include_router(api.router)
+    app.include_router(study_form_pages.router)  # before /dashboard/studies/{study_id}
+    app.include_router(accounts_pages.router)
     app.include_router(dashboard.router)
     app.include_router(dashboard.api)
     app.include_router(participant_pages.router)

@@ -81,15 +81,20 @@ def validate_username(username: str) -> str:
     return username
 
 
-def create_experimenter(session: Session, username: str, password: str) -> Experimenter:
-    """A new account (committed); refuses a short password or a taken name."""
-    validate_username(username)
+def check_password_strength(password: str) -> None:
+    """Refuse a password shorter than ``MIN_PASSWORD_LENGTH`` (InvalidResponseError)."""
     if len(password) < MIN_PASSWORD_LENGTH:
         raise InvalidResponseError(
             f"the password has {len(password)} characters; at least "
             f"{MIN_PASSWORD_LENGTH} are required",
             slug="weak-password",
         )
+
+
+def create_experimenter(session: Session, username: str, password: str) -> Experimenter:
+    """A new account (committed); refuses a short password or a taken name."""
+    validate_username(username)
+    check_password_strength(password)
     if session.scalars(select(Experimenter).where(Experimenter.username == username)).first():
         raise InvalidResponseError(f"there is already a user {username!r}", slug="user-exists")
     user = Experimenter(username=username, password_hash=hash_password(password))
@@ -152,6 +157,9 @@ def login(
         _record_failure(session, key, row, now)
         _check_lock(session.get(LoginThrottle, key), now)
         raise LoginFailedError("the user name or the password is wrong")
+    if user.disabled:
+        session.rollback()
+        raise LoginFailedError("this account is disabled; ask another experimenter to enable it")
     if row is not None:
         session.delete(row)
     session.execute(delete(ExperimenterSession).where(ExperimenterSession.expires_at <= now))
@@ -196,7 +204,7 @@ def session_for_token(
         session.commit()
         return None
     user = session.get(Experimenter, record.experimenter_id)
-    if user is None:
+    if user is None or user.disabled:
         return None
     if now - record.last_seen_at >= SESSION_TOUCH_EVERY:
         # slide the idle timeout; not on every request (the dashboard polls every 2 s), so

@@ -17,6 +17,7 @@ from sqlalchemy.orm import Session
 
 from app.errors import ConflictError, InvalidResponseError, NotFoundError
 from app.participant.assignment import group_counts
+from app.participant.target import target_reached
 from app.settings import Settings
 from app.storage.models import (
     Assignment,
@@ -118,6 +119,10 @@ def enrolment(session: Session, study_id: str, *, now: datetime | None = None) -
         },
         "pilot_sessions": len(people) - len(real),
         "total": len(real),
+        "state": study.state,
+        "target_n": study.target_n,
+        "completed": len(completed),
+        "target_reached": target_reached(session, study, config),
     }
 
 
@@ -306,8 +311,19 @@ def withdraw_participant(
 
 
 def set_recruitment(session: Session, study_id: str, *, open_: bool, actor: str) -> Study:
-    """Open or close recruitment (closed: the study link refuses new participants)."""
-    study, _ = get_study(session, study_id)
+    """Open or close recruitment (closed: the study link refuses new participants); a draft
+    opens only by being launched, and a study whose target is met only with a higher target."""
+    study, config = get_study(session, study_id)
+    if study.state == "draft":
+        raise ConflictError(
+            f"study {study_id!r} is a draft; launch it to open recruitment", slug="draft"
+        )
+    if open_ and target_reached(session, study, config):
+        raise ConflictError(
+            f"study {study_id!r} has reached its target of {study.target_n} completed "
+            "participants; raise the target to recruit more",
+            slug="target-reached",
+        )
     study.recruitment_open = open_
     audit(session, actor, "recruitment", study_id=study_id, detail={"open": open_})
     session.commit()

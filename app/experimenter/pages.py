@@ -13,7 +13,7 @@ from fastapi import APIRouter, Depends, Request
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 from starlette.concurrency import run_in_threadpool
 
-from app.errors import AppError
+from app.errors import AppError, ConflictError
 from app.experimenter import dashboard_data as data
 from app.experimenter.auth import (
     CSRF_FIELD,
@@ -220,24 +220,45 @@ def show_study(
     study_id: str, request: Request, user: CurrentExperimenter, session: SessionDep
 ) -> HTMLResponse:
     """Live enrolment of one study (updates itself by polling the JSON endpoint)."""
+    return study_page(request, user, session, study_id)
+
+
+def study_page(
+    request: Request,
+    user: CurrentUser,
+    session: Any,
+    study_id: str,
+    *,
+    error: str | None = None,
+    status_code: int = 200,
+) -> HTMLResponse:
+    """The study page, with ``error`` shown when an action on it was refused."""
     study, config = get_study(session, study_id)
     numbers = data.enrolment(session, study_id)
     return render(
         request,
         "study.html",
         user,
+        status_code=status_code,
         study=study,
         config=config,
         numbers=numbers,
+        error=error,
     )
 
 
 @router.post("/dashboard/studies/{study_id}/recruitment")
 def submit_recruitment(
-    study_id: str, user: CurrentExperimenter, session: SessionDep, form: FormDep
+    study_id: str, request: Request, user: CurrentExperimenter, session: SessionDep, form: FormDep
 ) -> Response:
-    """Open or close recruitment."""
-    data.set_recruitment(session, study_id, open_=form.get("state") == "open", actor=user.username)
+    """Open or close recruitment (a draft opens by launching; a met target must rise first)."""
+    try:
+        data.set_recruitment(
+            session, study_id, open_=form.get("state") == "open", actor=user.username
+        )
+    except ConflictError as exc:
+        session.rollback()
+        return study_page(request, user, session, study_id, error=exc.detail, status_code=409)
     return see_other(f"/dashboard/studies/{study_id}")
 
 

@@ -19,6 +19,7 @@ from app.errors import ConflictError, ForbiddenError, InvalidResponseError, NotF
 from app.participant.api_models import PlaybackIn
 from app.participant.assignment import assign, lock_study
 from app.participant.idempotency import remember, replay, request_digest
+from app.participant.target import refuse_when_full
 from app.security import (
     ParticipantToken,
     keyed_hash,
@@ -150,6 +151,58 @@ def enrol(
             "this study is not recruiting at the moment; thank you for your interest",
             slug="recruitment-closed",
         )
+    timeout = timedelta(minutes=config.abandonment_timeout_minutes)
+    if not study.pilot_mode:
+        refuse_when_full(session, study, config, now=now, timeout=timeout)
+    return _new_participant(
+        session,
+        settings,
+        config,
+        recruitment,
+        pilot=study.pilot_mode,
+        user_agent=user_agent,
+        rng=rng,
+        now=now,
+    )
+
+
+def enrol_preview(
+    session: Session,
+    settings: Settings,
+    config: StudyConfig,
+    *,
+    user_agent: str | None,
+    rng: random.Random,
+) -> Enrolment:
+    """A fresh pilot session for an experimenter's preview, whatever the study's state
+    (a draft, closed recruitment, a reached target): the real flow, left out of the data."""
+    now = utcnow()
+    lock_study(session, config.id)
+    return _new_participant(
+        session,
+        settings,
+        config,
+        Recruitment("preview"),
+        pilot=True,
+        user_agent=user_agent,
+        rng=rng,
+        now=now,
+    )
+
+
+def _new_participant(
+    session: Session,
+    settings: Settings,
+    config: StudyConfig,
+    recruitment: Recruitment,
+    *,
+    pilot: bool,
+    user_agent: str | None,
+    rng: random.Random,
+    now: datetime,
+) -> Enrolment:
+    """Create and assign a participant (the caller holds the study lock); committed."""
+    label_hash = _hash(settings, config.id, "label", recruitment.label)
     nonce = new_nonce()
     participant = Participant(
         id=new_participant_id(),
@@ -166,7 +219,7 @@ def enrol(
         user_agent=(user_agent or "")[:512] or None,
         started_at=now,
         last_seen_at=now,
-        pilot=study.pilot_mode,
+        pilot=pilot,
     )
     timeout = timedelta(minutes=config.abandonment_timeout_minutes)
     orders: dict[int, str] = {g.number: g.order for g in config.groups}

@@ -11,6 +11,7 @@ from app.errors import ConflictError, InvalidResponseError, NotFoundError
 from app.participant.api_models import AnswerIn
 from app.participant.idempotency import remember, replay, request_digest
 from app.participant.participation import advance, current_step, stimulus_for_step
+from app.participant.target import close_when_target_reached
 from app.storage.models import Participant, Response, utcnow
 from app.study.flow import POSITION, QUESTION_STEPS, Step, parse_step
 from app.study.study_file import Item, StudyConfig
@@ -120,6 +121,8 @@ def save_responses(
             {"item_id": item.id, "rating_raw": answer.rating_raw, "answered_at": _iso(now)}
         )
     following = advance(participant, now=now)
+    if following is Step.done and not participant.pilot:
+        close_when_target_reached(session, participant.study_id, config)
     body = {
         "step": step.value,
         "next_step": following.value,

@@ -64,6 +64,15 @@ class Study(Base):
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
     recruitment_open: Mapped[bool] = mapped_column(Boolean, default=True, server_default=true())
     pilot_mode: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
+    state: Mapped[str] = mapped_column(String(16), default="launched", server_default="launched")
+    """``draft`` (made on the dashboard, not recruiting, editable) or ``launched`` (0003)."""
+    target_n: Mapped[int | None] = mapped_column(Integer)
+    """Completed participants after which recruitment closes itself (``None``: no target)."""
+
+    __table_args__ = (
+        CheckConstraint("state IN ('draft', 'launched')", name="ck_studies_state"),
+        CheckConstraint("target_n IS NULL OR target_n > 0", name="ck_studies_target_n"),
+    )
 
 
 class Stimulus(Base):
@@ -230,7 +239,7 @@ class IdempotencyRecord(Base):
 
 
 class Experimenter(Base):
-    """An experimenter account (argon2 password hash; created from the CLI)."""
+    """An experimenter account (argon2 password hash; from the CLI or a dashboard invitation)."""
 
     __tablename__ = "experimenters"
 
@@ -239,6 +248,11 @@ class Experimenter(Base):
     password_hash: Mapped[str] = mapped_column(String(255))
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
     last_login_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    disabled: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
+    """A disabled account cannot log in and its sessions end (migration 0003)."""
+    setup_token_hash: Mapped[str | None] = mapped_column(String(64))
+    """Keyed hash of a one-time link that sets the password (an invitation or a reset)."""
+    setup_expires_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
 
 
 class ExperimenterSession(Base):

@@ -106,7 +106,7 @@ _PARTICIPANT_FIXED: tuple[Column, ...] = (
     Column(
         "recruiter_source",
         "str",
-        "prolific, label, anonymous",
+        "prolific, label, anonymous, preview",
         "how the link identified the participant",
     ),
     Column(

@@ -7,6 +7,7 @@ import logging
 import os
 import secrets
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -53,6 +54,60 @@ def _label(config: StudyConfig, name: str) -> str:
     return f"{config.pair.id}-{name}" if name in ("original", "optimized") else name
 
 
+@dataclass(frozen=True, slots=True)
+class GeneratedStimuli:
+    """Clips written to the stimuli directory, not yet in the database."""
+
+    rows: list[Stimulus]
+    manifest: dict[str, Any]
+
+
+def generate_stimuli(
+    settings: Settings, study_id: str, config: StudyConfig, *, builder: Builder | None = None
+) -> GeneratedStimuli:
+    """Build ``config``'s clips (new opaque ids) and write them under the stimuli directory.
+
+    Takes seconds and touches no database, so a caller that has committed keeps SQLite's
+    write lock free meanwhile; :func:`add_stimuli` then stores the rows."""
+    clip_ids = {name: "c_" + secrets.token_hex(6) for name in CLIP_NAMES}
+    built = (builder or build_stimulus_set)(config, clip_ids)
+    directory = settings.stimuli_dir / study_id
+    directory.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for name in CLIP_NAMES:
+        clip = built.clips[name]
+        check_clip(clip, name=name)
+        if clip.get("clip_id") != clip_ids[name]:
+            raise ValueError(f"clip {name!r}: clip_id must be {clip_ids[name]!r}")
+        rows.append(
+            Stimulus(
+                id=clip_ids[name],
+                study_id=study_id,
+                name=name,
+                label=_label(config, name),
+                cost_function=name if name in ("original", "optimized") else None,
+                n_frames=int(clip["n_frames"]),
+                fps=float(clip["fps"]),
+                file_name=f"{clip_ids[name]}.json",
+                details=built.details.get(name, {}),
+            )
+        )
+    for weights_name, png in built.images.items():
+        (directory / f"cost-{weights_name}.png").write_bytes(png)
+    for row in rows:
+        _write_atomic(directory / row.file_name, built.clips[row.name])
+    return GeneratedStimuli(rows, built.manifest)
+
+
+def add_stimuli(session: Session, study: Study, generated: GeneratedStimuli) -> None:
+    """Add ``study`` (if new), its generated clips and manifest to the caller's transaction."""
+    study.manifest = generated.manifest
+    session.add(study)
+    session.flush()
+    session.add_all(generated.rows)
+    session.flush()
+
+
 def seed_study(
     session: Session,
     settings: Settings,
@@ -71,41 +126,14 @@ def seed_study(
                 config.id,
             )
         return existing, False
-    clip_ids = {name: "c_" + secrets.token_hex(6) for name in CLIP_NAMES}
-    built = (builder or build_stimulus_set)(config, clip_ids)
-    directory = settings.stimuli_dir / config.id
-    directory.mkdir(parents=True, exist_ok=True)
     study = Study(
         id=config.id,
         title=config.title,
         config=config.model_dump(mode="json"),
         config_sha256=config.sha256(),
         source_path=str(source_path),
-        manifest=built.manifest,
+        manifest={},
     )
-    session.add(study)
-    session.flush()
-    for weights_name, png in built.images.items():
-        (directory / f"cost-{weights_name}.png").write_bytes(png)
-    for name in CLIP_NAMES:
-        clip = built.clips[name]
-        check_clip(clip, name=name)
-        if clip.get("clip_id") != clip_ids[name]:
-            raise ValueError(f"clip {name!r}: clip_id must be {clip_ids[name]!r}")
-        file_name = f"{clip_ids[name]}.json"
-        _write_atomic(directory / file_name, clip)
-        session.add(
-            Stimulus(
-                id=clip_ids[name],
-                study_id=config.id,
-                name=name,
-                label=_label(config, name),
-                cost_function=name if name in ("original", "optimized") else None,
-                n_frames=int(clip["n_frames"]),
-                fps=float(clip["fps"]),
-                file_name=file_name,
-                details=built.details.get(name, {}),
-            )
-        )
+    add_stimuli(session, study, generate_stimuli(settings, config.id, config, builder=builder))
     session.commit()
     return study, True

@@ -32,6 +32,9 @@ PUBLIC = {
     ("POST", "/api/playback"),
     ("GET", "/dashboard/login"),
     ("POST", "/dashboard/login"),
+    # a one-time password-setup link (invitation, reset): the token in the path is the key
+    ("GET", "/dashboard/setup/{token}"),
+    ("POST", "/dashboard/setup/{token}"),
 }
 PARAMS = {
     "study_id": "demo",
@@ -41,6 +44,7 @@ PARAMS = {
     "file_name": "manifest.json",
     "clip_id": "c_nothing",
     "weights": "original",
+    "account_id": "1",
 }
 
 

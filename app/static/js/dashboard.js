@@ -81,6 +81,14 @@
     setText("dropped", pb.frames_dropped + " of " + (pb.frames_drawn + pb.frames_dropped));
     setText("drop-participants", pb.participants_with_drops.length);
     setText("pilot-count", data.pilot_sessions);
+    setText("recruitment-state", data.recruitment_open ? "open" : "closed");
+    setText("study-state", data.state);
+    var target = String(data.completed);
+    if (data.target_n) {
+      target += " of " + data.target_n;
+      if (data.target_reached) target += " — target reached, recruitment closed itself";
+    }
+    setText("target-state", target);
     setText("as-of", "as of " + data.as_of);
     var svg = document.getElementById("completions-chart");
     if (svg) drawChart(svg, data.completions, data.as_of);
