@@ -118,10 +118,48 @@
     };
   }
 
+  /* The experimenter's timeline under the preview: where the cut is, and the playhead. */
+  function showTimeline(canvas, button) {
+    var timeline = document.getElementById("timeline");
+    if (!timeline) return;
+    var nFrames = Number(button.getAttribute("data-n-frames")) || 0;
+    var fps = Number(button.getAttribute("data-fps")) || 0;
+    var cutAttr = button.getAttribute("data-cut-frame");
+    var mark = document.getElementById("cut-mark");
+    var head = document.getElementById("playhead");
+    timeline.hidden = !(nFrames > 0 && fps > 0);
+    if (timeline.hidden) return;
+    if (cutAttr !== null && cutAttr !== "") {
+      var cut = Number(cutAttr);
+      mark.hidden = false;
+      mark.style.left = (100 * cut / nFrames).toFixed(3) + "%";
+      mark.setAttribute("data-cut-s", (cut / fps).toFixed(3));
+      setText("cut-label", "Cut at " + (cut / fps).toFixed(2) + " s (frame " + cut + " of " + nFrames + "); participants see no mark.");
+    } else {
+      mark.hidden = true;
+      mark.removeAttribute("data-cut-s");
+      setText("cut-label", "No cut in this clip.");
+    }
+    var total = 1000 * nFrames / fps;
+    function follow() {
+      var p = window.TSPlayer && window.TSPlayer.get(canvas);
+      var t = p ? Math.min(1, p.stats().duration_ms / total) : 0;
+      head.style.width = (100 * t).toFixed(2) + "%";
+      if (timeline.getAttribute("data-follows") === button.getAttribute("data-clip-url")) {
+        window.requestAnimationFrame(follow);
+      }
+    }
+    timeline.setAttribute("data-follows", button.getAttribute("data-clip-url"));
+    window.requestAnimationFrame(follow);
+  }
+
   function startPreviews(canvas) {
     var show = previewer(canvas);
     document.querySelectorAll(".preview-button").forEach(function (button) {
-      button.addEventListener("click", function () { show(button.getAttribute("data-clip-url"), true); });
+      button.addEventListener("click", function () {
+        show(button.getAttribute("data-clip-url"), true);
+        showTimeline(canvas, button);
+      });
     });
     if (canvas.getAttribute("data-clip-url")) {
       show(canvas.getAttribute("data-clip-url"), canvas.getAttribute("data-autoplay") === "true");
