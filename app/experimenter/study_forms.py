@@ -34,8 +34,9 @@ KEEP = "keep"
 
 
 def paper_template() -> dict[str, Any]:
-    """The paper's protocol (the packaged demo study) as a study mapping."""
-    return tomllib.loads(PACKAGED_DEMO_STUDY.read_text(encoding="utf-8"))
+    """The paper's protocol (the packaged demo study) as a study mapping, defaults filled in."""
+    data = tomllib.loads(PACKAGED_DEMO_STUDY.read_text(encoding="utf-8"))
+    return StudyConfig.model_validate(data).model_dump(mode="json", exclude_none=True)
 
 
 @dataclass(frozen=True, slots=True)

@@ -6,6 +6,7 @@ frame and camera: the same pixels) and marks the cut only for the experimenter."
 
 from __future__ import annotations
 
+import base64
 import io
 import re
 import time
@@ -18,7 +19,7 @@ import pytest
 from participant import BrowserParticipant
 from PIL import Image
 from player_clips import clip_from_positions, walk_positions
-from playwright.sync_api import Browser, Page, expect
+from playwright.sync_api import Browser, Locator, Page, expect
 from sqlalchemy import select
 
 from app.experimenter.auth import create_experimenter
@@ -142,9 +143,11 @@ def _with_cut(config: StudyConfig, ids: Mapping[str, str]) -> StimulusSet:
     return StimulusSet(clips=clips, details=details, manifest={"generator": "tests/browser"})
 
 
-def _pixels(png: bytes) -> np.ndarray:
-    image = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
-    return image[4:-4, 4:-4]  # inside the border and its rounded corners
+def _pixels(canvas: Locator) -> np.ndarray:
+    """The canvas's backing store (device pixels) as an RGB array."""
+    url = str(canvas.evaluate("c => c.toDataURL('image/png')"))
+    png = base64.b64decode(url.split(",", 1)[1])
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
 
 
 def test_the_stimulus_preview_shows_what_participants_see(
@@ -171,7 +174,7 @@ def test_the_stimulus_preview_shows_what_participants_see(
     expect(person.locator("#play-button")).to_be_enabled()
     person.click("#play-button")
     expect(person.locator("#continue-button")).to_be_enabled(timeout=30_000)
-    seen = person.locator("#player").screenshot()
+    seen = _pixels(person.locator("#player"))
     canvas_size = person.locator("#player").evaluate("c => [c.width, c.height]")
     assert canvas_size == [640, 480]
 
@@ -182,12 +185,10 @@ def test_the_stimulus_preview_shows_what_participants_see(
     button = page.locator(f'.preview-button[data-clip-url$="/clips/{clip_id}"]')
     button.click()
     expect(page.locator("#player-status")).to_have_text(re.compile("Finished"), timeout=30_000)
-    preview = page.locator("#player").screenshot()
-    assert page.locator("#player").get_attribute("width") == "640"
-    a, b = _pixels(seen), _pixels(preview)
-    assert a.shape == b.shape
-    assert a.shape[0] > 400
-    assert np.abs(a - b).max() <= 2, "the preview does not draw what the participant saw"
+    preview = _pixels(page.locator("#player"))
+    assert seen.shape == preview.shape == (480, 640, 3)
+    assert seen.std() > 5  # a drawn figure and floor, not a blank canvas
+    assert np.abs(seen - preview).max() <= 2, "the preview does not draw what the participant saw"
 
     # the cut is marked on the experimenter's timeline (12 of 30 frames: 40 %), not for
     # the participant
