@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed-stamp
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
-.PHONY: run test check fmt e2e bench migrate demo clean install system-deps
+.PHONY: run test check fmt e2e bench bench-library migrate demo clean install system-deps
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -43,6 +43,10 @@ e2e: $(STAMP) system-deps
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_cost_matrix.py
+
+## transitions across a 1-hour generated library and ../shared/mocap (single process, dask local:2)
+bench-library: $(STAMP)
+	$(PY) benchmarks/bench_library.py
 
 migrate: $(STAMP)
 	$(VENV)/bin/alembic revision --autogenerate -m "$(m)"

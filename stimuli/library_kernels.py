@@ -40,9 +40,10 @@ _admissible: Any = None
 _centres: Any = None
 _grow: Any = None
 _after: Any = None
+_row_candidates: Any = None
 
-# no nnan/ninf: the scan compares against +inf
-_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+BIG = 1e38
+"""The scratch block's "no cell" value (finite, so the fastmath scan may assume no inf)."""
 
 
 def _poly32_py(m: Any, c: Any) -> Any:
@@ -235,6 +236,25 @@ def _grow_py(arr: Any, size: int) -> Any:  # pragma: no cover
     return out
 
 
+def _row_candidates_py(
+    up: Any, cur: Any, dn: Any, nb: int, tol2: float, level: float, score: Any, out: Any
+) -> int:  # pragma: no cover - compiled by numba (fastmath: no inf or NaN reaches here)
+    # columns jj (1-based in the padded row) of cells no larger than their 8 neighbours +
+    # tol2 and not above level (< BIG); returns how many were written to out. Two passes: a
+    # vectorised score, then a scan that rarely finds anything
+    for jj in range(1, nb + 1):
+        m1 = min(min(up[jj - 1], up[jj]), min(up[jj + 1], cur[jj - 1]))
+        m2 = min(min(cur[jj + 1], dn[jj - 1]), min(dn[jj], dn[jj + 1]))
+        v = cur[jj]
+        score[jj] = max(v - (min(m1, m2) + tol2), v - level)
+    n = 0
+    for jj in range(1, nb + 1):
+        if score[jj] <= 0.0:
+            out[n] = jj
+            n += 1
+    return n
+
+
 def _run_chunk_py(
     f32: Any,
     g64: Any,
@@ -247,7 +267,7 @@ def _run_chunk_py(
     top_k: int,
     threshold: float,
 ) -> Any:  # pragma: no cover - compiled by numba
-    inf = np.float32(np.inf)
+    big = np.float32(BIG)
     tol2 = 2.0 * eps
     n_root = g64[0].shape[1]
     n_q = g64[1].shape[1]
@@ -271,40 +291,34 @@ def _run_chunk_py(
         na, nb = starts[a + 1] - sa, starts[b + 1] - sb
         cr, co = _centres(lo, hi, a, b, n_root, n_q)
         # 1. the float32 block with its halo rows and +inf columns on both sides
-        buf = np.full((i1 - i0 + 2, nb + 2), inf, dtype=np.float32)
+        buf = np.full((i1 - i0 + 2, nb + 2), big, dtype=np.float32)
+        row_j = np.empty(nb, dtype=np.int64)
+        score = np.empty(nb + 2, dtype=np.float32)
         r_lo, r_hi = max(i0 - 1, 0), min(i1 + 1, na)
         _rows32(f32, sa + r_lo, r_hi - r_lo, sb, nb, buf, r_lo - (i0 - 1))
         for r in range(r_hi - r_lo):
             i = r_lo + r
             row = buf[r_lo - (i0 - 1) + r]
             if i < reg[0] or i > reg[1]:
-                row[:] = inf
+                row[:] = big
                 continue
-            row[1 : reg[2] + 1] = inf
-            row[reg[3] + 2 :] = inf
+            row[1 : reg[2] + 1] = big
+            row[reg[3] + 2 :] = big
             if reg[4] > 0:
-                row[max(i - reg[4] + 1, 0) + 1 : min(i + reg[4], nb) + 1] = inf
+                row[max(i - reg[4] + 1, 0) + 1 : min(i + reg[4], nb) + 1] = big
         # 2. candidates, row-major
         n_c = 0
-        level32 = threshold + eps
-        nbmin = np.empty(nb + 2, dtype=np.float32)
+        level32 = min(threshold + eps, 0.5 * big)  # below BIG: "no cell" is never a candidate
         for i in range(max(i0, reg[0]), min(i1, reg[1] + 1)):
-            up, cur, dn = buf[i - i0], buf[i - i0 + 1], buf[i - i0 + 2]
-            for jj in range(1, nb + 1):
-                m1 = min(min(up[jj - 1], up[jj]), min(up[jj + 1], cur[jj - 1]))
-                m2 = min(min(cur[jj + 1], dn[jj - 1]), min(dn[jj], dn[jj + 1]))
-                nbmin[jj] = min(m1, m2)
-            for jj in range(1, nb + 1):
-                v = cur[jj]
-                if v < inf and v <= nbmin[jj] + tol2 and v <= level32:
-                    if n_c == c_i.shape[0]:
-                        c_i, c_j, c_v = (
-                            _grow(c_i, n_c + 1),
-                            _grow(c_j, n_c + 1),
-                            _grow(c_v, n_c + 1),
-                        )
-                    c_i[n_c], c_j[n_c], c_v[n_c] = i, jj - 1, v
-                    n_c += 1
+            n_row = _row_candidates(
+                buf[i - i0], buf[i - i0 + 1], buf[i - i0 + 2], nb, tol2, level32, score, row_j
+            )
+            if n_c + n_row > c_i.shape[0]:
+                c_i, c_j = _grow(c_i, n_c + n_row), _grow(c_j, n_c + n_row)
+                c_v = _grow(c_v, n_c + n_row)
+            for n in range(n_row):
+                c_i[n_c], c_j[n_c], c_v[n_c] = i, row_j[n] - 1, buf[i - i0 + 1, row_j[n]]
+                n_c += 1
         # 3. float64 check in increasing float32 cost
         order = np.argsort(c_v[:n_c], kind="mergesort")
         n_k = 0
@@ -350,10 +364,46 @@ def _run_chunk_py(
     return o_item[:n_out].copy(), o_i[:n_out].copy(), o_j[:n_out].copy(), o_c[:n_out].copy()
 
 
+def _cells64_py(g64: Any, lo: Any, hi: Any, starts: Any, cells: Any) -> Any:  # pragma: no cover
+    # float64 D at cells (clip a, i, clip b, j), each with its pair's centring
+    n_root = g64[0].shape[1]
+    n_q = g64[1].shape[1]
+    out = np.empty(cells.shape[0], dtype=np.float64)
+    for n in range(cells.shape[0]):
+        a, i, b, j = cells[n, 0], cells[n, 1], cells[n, 2], cells[n, 3]
+        cr, co = _centres(lo, hi, a, b, n_root, n_q)
+        out[n] = _cost64(g64, starts[a] + i, starts[b] + j, cr, co)
+    return out
+
+
+@functools.cache
+def _compiled_cells() -> Callable[..., Any]:
+    """The jitted :func:`cell_costs` body."""
+    _compiled()
+    import numba
+
+    run: Callable[..., Any] = numba.njit(nogil=True, cache=True)(_cells64_py)
+    return run
+
+
+def cell_costs(
+    g64: tuple[np.ndarray[Any, Any], ...],
+    lo: np.ndarray[Any, Any],
+    hi: np.ndarray[Any, Any],
+    starts: np.ndarray[Any, Any],
+    cells: np.ndarray[Any, Any],
+) -> np.ndarray[Any, Any]:
+    """Float64 costs at ``cells`` ``(n, 4)`` int64 rows ``(clip a, i, clip b, j)`` (as
+    :func:`run_chunk`'s recheck: the bits of ``cost_matrix(..., dtype=np.float64)``)."""
+    out: np.ndarray[Any, Any] = _compiled_cells()(g64, lo, hi, starts, cells)
+    return out
+
+
 @functools.cache
 def _compiled() -> Callable[..., Any]:
     """The jitted :func:`run_chunk` body (compiled on first use, cached on disk)."""
     global _poly32, _poly64, _rows32, _cost64, _is_min64, _admissible, _centres, _grow, _after
+    global _row_candidates
     import numba
 
     _poly32 = numba.njit(inline="always", fastmath=True, cache=True)(_poly32_py)
@@ -365,6 +415,7 @@ def _compiled() -> Callable[..., Any]:
     _centres = numba.njit(nogil=True, cache=True)(_centres_py)
     _grow = numba.njit(nogil=True, cache=True)(_grow_py)
     _after = numba.njit(inline="always", cache=True)(_after_py)
+    _row_candidates = numba.njit(nogil=True, fastmath=True, cache=True)(_row_candidates_py)
     run: Callable[..., Any] = numba.njit(nogil=True, cache=True)(_run_chunk_py)
     return run
 

@@ -47,7 +47,7 @@ import numpy.typing as npt
 
 from stimuli.errors import SearchError
 from stimuli.library_features import LibraryFeatures, library_features
-from stimuli.library_kernels import run_chunk
+from stimuli.library_kernels import cell_costs, run_chunk
 from stimuli.motion import Motion
 from stimuli.search import seconds_to_frames
 from stimuli.weights import OPTIMIZED, WeightSet
@@ -150,6 +150,27 @@ def chunk_minima(
         lib.eps, top_k, threshold,
     )  # fmt: skip
     return items[it, 0], items[it, 1], i, j, cost
+
+
+def library_cell_costs(
+    lib: LibraryFeatures,
+    clip_a: npt.ArrayLike,
+    i: npt.ArrayLike,
+    clip_b: npt.ArrayLike,
+    j: npt.ArrayLike,
+) -> FloatArray:
+    """Float64 costs ``D[i, j]`` of the clip pairs ``(clip_a, clip_b)`` (indices into
+    ``lib.names``), the values :func:`library_transitions` reports; ``(n,)``."""
+    cells = np.ascontiguousarray(np.stack(np.broadcast_arrays(clip_a, i, clip_b, j), axis=1))
+    cells = cells.astype(np.int64).reshape(-1, 4)
+    n = np.diff(lib.starts)
+    for col, clip, what in ((1, 0, "i"), (3, 2, "j")):
+        clips = cells[:, clip]
+        if np.any((clips < 0) | (clips >= len(lib.names))):
+            raise SearchError("clip indices must be in 0 .. clips - 1")
+        if np.any((cells[:, col] < 0) | (cells[:, col] >= n[clips])):
+            raise SearchError(f"{what} must be frames of its clip")
+    return cell_costs(lib.g64, lib.lo, lib.hi, lib.starts, cells)
 
 
 def _run_threads(

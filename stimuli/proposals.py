@@ -5,9 +5,11 @@ fit (:mod:`stimuli.fitting`) needs both kinds, and candidates that would trivial
 metric's view would make the fit circular, so the candidates mix
 
 - ``local-min``: the ``per_pair`` best local minima of the Lee cost under the ORIGINAL weights
-  (what a motion graph would offer: mostly good, some bad), and
-- ``high-cost``: random admissible cells from the most expensive quarter of the same matrix
-  (clearly bad cuts), and ``random``: uniformly random admissible cells,
+  (what a motion graph would offer: mostly good, some bad), from
+  :func:`stimuli.library_transitions`, and
+- ``high-cost``: random admissible cells from the most expensive quarter of a uniform sample
+  of the pair's admissible cells (clearly bad cuts), and ``random``: uniformly random
+  admissible cells,
 
 over clip pairs spread across motion kinds (each clip with itself, neighbours of the same
 kind, and one pair per two kinds), skipping pairs whose skeletons differ. Every candidate
@@ -16,18 +18,25 @@ leaves ``context_s`` before ``i`` and from ``j`` and the rater's window on both 
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Callable, Mapping, Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 
-from stimuli.cost import cost_matrix
+from stimuli.cost import frame_features
+from stimuli.library_features import LibraryFeatures, library_features
+from stimuli.library_search import library_cell_costs, library_transitions
 from stimuli.motion import Motion
-from stimuli.search import admissible_mask, local_minima
+from stimuli.search import admissible_mask
 from stimuli.weights import ORIGINAL, WeightSet
 
 KINDS: tuple[str, ...] = ("walk", "run", "dash", "dance", "salsa", "gesture")
+SAMPLE_CELLS = 400
+"""Admissible cells drawn per pair for the high-cost (top quartile of the sample) and random
+candidates."""
 _GESTURES = ("bye", "guide", "call", "respond", "bow", "wave", "gesture", "point")
 
 
@@ -76,6 +85,20 @@ def clip_pairs(motions: Mapping[str, Motion]) -> list[tuple[str, str]]:
     return out
 
 
+def _skeleton_groups(
+    motions: Mapping[str, Motion], pairs: Sequence[tuple[str, str]], weights: WeightSet
+) -> list[list[tuple[str, str]]]:
+    """The pairs grouped by the compared joints of clip A (pairs share a skeleton)."""
+    keys: dict[str, tuple[str, ...]] = {}
+    groups: dict[tuple[str, ...], list[tuple[str, str]]] = {}
+    for a, b in pairs:
+        for n in (a, b):
+            if n not in keys:
+                keys[n] = frame_features(motions[n], weights).keys
+        groups.setdefault(keys[a], []).append((a, b))
+    return list(groups.values())
+
+
 def propose_candidates(
     motions: Mapping[str, Motion],
     *,
@@ -92,14 +115,19 @@ def propose_candidates(
 ) -> list[Candidate]:
     """Candidate transitions to label (see the module docstring).
 
+    The local minima come from one :func:`stimuli.library_transitions` run per skeleton (all
+    the pairs at once, blocked, no per-pair matrices); the high-cost and random cells from
+    :data:`SAMPLE_CELLS` uniformly drawn admissible cells per pair, costed in float64.
+
     Parameters
     ----------
     motions
         The library (name -> motion, one frame rate).
     per_pair
-        Local minima per clip pair (lowest original cost first; 3x3 neighbourhood).
+        Local minima per clip pair (lowest original cost first; admissible 8-neighbourhood).
     high_per_pair, random_per_pair
-        Random cells from the top cost quartile, and uniformly random cells, per pair.
+        Cells from the top cost quartile of the pair's sample, and uniformly random cells,
+        per pair.
     pairs
         The clip pairs (default :func:`clip_pairs`).
     weights
@@ -112,7 +140,7 @@ def propose_candidates(
     seed
         Seed of the random cells.
     progress
-        ``progress(done, total)`` after each pair.
+        ``progress(cells_done, cells_total)`` as the local-minimum search goes (cost cells).
 
     Returns
     -------
@@ -120,42 +148,78 @@ def propose_candidates(
         Distinct ``(clip_a, i, clip_b, j)``, in pair order.
     """
     rng = np.random.default_rng(seed)
-    todo = list(pairs) if pairs is not None else clip_pairs(motions)
+    todo = list(dict.fromkeys(pairs if pairs is not None else clip_pairs(motions)))
+    w = int(window_frames)
+    groups = _skeleton_groups(motions, todo, weights) if todo else []
+    total = sum(motions[a].n_frames * motions[b].n_frames for a, b in todo)
+    done = [0]
+    minima: dict[tuple[str, str], list[tuple[int, int, float]]] = {}
+    costs_of: dict[tuple[str, str], Callable[[npt.NDArray[np.int64]], npt.NDArray[Any]]] = {}
+    for group in groups:
+        clips = {n: motions[n] for pair in group for n in pair}
+        base = done[0]
+
+        def step(d: int, _t: int, base: int = base) -> None:
+            done[0] = base + d
+            if progress is not None:
+                progress(done[0], total)
+
+        table = library_transitions(
+            clips, weights=weights, top_k=per_pair, context_s=context_s, min_gap_s=min_gap_s,
+            edge_frames=w, pairs=group, progress=False, on_progress=step,
+        )  # fmt: skip
+        for a, i, b, j, c in table[["clip_a", "frame_i", "clip_b", "frame_j", "cost"]].itertuples(
+            index=False, name=None
+        ):
+            minima.setdefault((a, b), []).append((int(i), int(j), float(c)))
+        lib = library_features(clips, weights=weights)
+        index = {n: k for k, n in enumerate(lib.names)}
+        for a, b in group:
+            costs_of[(a, b)] = functools.partial(_sample_costs, lib, index[a], index[b])
     out: list[Candidate] = []
     seen: set[tuple[str, int, str, int]] = set()
-    w = int(window_frames)
-    for k, (na, nb) in enumerate(todo):
+    for na, nb in todo:
         a, b = motions[na], motions[nb]
-        same = na == nb
         mask = admissible_mask(
-            a.n_frames, b.n_frames, a.fps, context_s=context_s, min_gap_s=min_gap_s, same_clip=same
-        )
+            a.n_frames, b.n_frames, a.fps, context_s=context_s, min_gap_s=min_gap_s,
+            same_clip=na == nb,
+        )  # fmt: skip
         mask[:w, :] = False
         mask[max(0, a.n_frames - w) :, :] = False
         mask[:, :w] = False
         mask[:, max(0, b.n_frames - w) :] = False
-        if not mask.any():
-            if progress is not None:
-                progress(k + 1, len(todo))
-            continue
-        d = cost_matrix(a, None if same else b, weights=weights)
-        found: list[Candidate] = []
-        for rank, (i, j, c) in enumerate(local_minima(d, k=per_pair, mask=mask), start=1):
-            found.append(Candidate(na, i, nb, j, f"local-min #{rank} ({weights.name} {c:.4g})"))
         cells = np.flatnonzero(mask)
-        costs = d.ravel()[cells]
-        top = cells[costs >= np.quantile(costs, 0.75)]
-        for flat in rng.choice(top, size=min(high_per_pair, top.size), replace=False):
-            i, j = divmod(int(flat), d.shape[1])
-            found.append(Candidate(na, i, nb, j, f"high-cost ({weights.name} {d[i, j]:.4g})"))
-        for flat in rng.choice(cells, size=min(random_per_pair, cells.size), replace=False):
-            i, j = divmod(int(flat), d.shape[1])
-            found.append(Candidate(na, i, nb, j, f"random ({weights.name} {d[i, j]:.4g})"))
+        if cells.size == 0:
+            continue
+        found = [
+            Candidate(na, i, nb, j, f"local-min #{rank} ({weights.name} {c:.4g})")
+            for rank, (i, j, c) in enumerate(minima.get((na, nb), []), start=1)
+        ]
+        sample = rng.choice(cells, size=min(SAMPLE_CELLS, cells.size), replace=False)
+        ii, jj = np.divmod(sample, b.n_frames)
+        costs = costs_of[(na, nb)](np.stack([ii, jj], axis=1).astype(np.int64))
+        top = np.flatnonzero(costs >= np.quantile(costs, 0.75))
+        for n in rng.choice(top, size=min(high_per_pair, top.size), replace=False):
+            found.append(
+                Candidate(
+                    na, int(ii[n]), nb, int(jj[n]), f"high-cost ({weights.name} {costs[n]:.4g})"
+                )
+            )
+        for n in range(min(random_per_pair, sample.size)):
+            found.append(
+                Candidate(na, int(ii[n]), nb, int(jj[n]), f"random ({weights.name} {costs[n]:.4g})")
+            )
         for cand in found:
             key = (cand.clip_a, cand.i, cand.clip_b, cand.j)
             if key not in seen:
                 seen.add(key)
                 out.append(cand)
-        if progress is not None:
-            progress(k + 1, len(todo))
+    if progress is not None and done[0] < total:
+        progress(total, total)
     return out
+
+
+def _sample_costs(
+    lib: LibraryFeatures, a: int, b: int, ij: npt.NDArray[np.int64]
+) -> npt.NDArray[Any]:
+    return library_cell_costs(lib, a, ij[:, 0], b, ij[:, 1])

@@ -243,6 +243,19 @@ def _clean(value: Any) -> Any:
     return value
 
 
+def _proposal_progress() -> Callable[[int, int], None]:
+    """Log the candidate search's progress (cost cells) about every 10 %."""
+    last = [-1]
+
+    def report(done: int, total: int) -> None:
+        tenth = 10 * done // max(total, 1)
+        if tenth != last[0]:
+            last[0] = tenth
+            log.info("proposals: %.3g of %.3g cost cells searched", done, total)
+
+    return report
+
+
 def reproduce(
     directory: str | Path | None, out_dir: str | Path, *, fps: float = 30.0
 ) -> dict[str, Any]:
@@ -271,7 +284,7 @@ def reproduce(
     inp = library_inputs(directory, fps) if directory is not None else generated_inputs(fps)
     step("load")
     mot = inp.training
-    cands = propose_candidates(mot, progress=lambda k, n: log.info("proposals: pair %d/%d", k, n))
+    cands = propose_candidates(mot, progress=_proposal_progress())
     labels: list[LabelledTransition] = rate_candidates([c[:4] for c in cands], mot)
     save_labels(labels, out_dir / "labels.csv")
     step("propose and rate")

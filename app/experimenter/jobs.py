@@ -171,7 +171,7 @@ def _run_propose(
         library_motions,
         per_pair=int(params.get("per_pair", 3)),
         seed=int(params.get("seed", 0)),
-        progress=lambda d, t: report(d, t, f"clip pair {d} of {t}"),
+        progress=lambda d, t: report(d, t, f"{d:.3g} of {t:.3g} cost-matrix cells searched"),
     )
     added = add_candidates(session, [(c.clip_a, c.i, c.clip_b, c.j, c.reason) for c in found])
     return {"proposed": len(found), "added": added}

@@ -64,13 +64,32 @@ def test_high_cost_cells_are_in_the_top_quartile(motions: dict[str, Motion]) -> 
     )
     w = 2  # the reference rater's window: no candidate within 2 frames of either end
     mask[:w, :] = mask[-w:, :] = mask[:, :w] = mask[:, -w:] = False
-    q75 = np.quantile(d[mask], 0.75)
+    # drawn from the top quartile of a 400-cell uniform sample: above the matrix's 0.6
+    # quantile (the sample's 0.75 quantile errs by about 0.02 in probability)
+    q60 = np.quantile(d[mask], 0.6)
     high = [c for c in cands if c.reason.startswith("high-cost")]
     mins = [c for c in cands if c.reason.startswith("local-min")]
     assert len(high) == 5
     assert len(mins) == 3
-    assert all(d[c.i, c.j] >= q75 * (1 - 1e-6) for c in high)
+    assert all(mask[c.i, c.j] and d[c.i, c.j] >= q60 for c in high)
     assert max(d[c.i, c.j] for c in mins) < min(d[c.i, c.j] for c in high)
+    d64 = cost_matrix(a, weights=ORIGINAL, dtype=np.float64)
+    for c in high:  # the printed cost is the float64 value of the cell
+        assert c.reason == f"high-cost (original {d64[c.i, c.j]:.4g})"
+
+
+def test_local_minima_are_the_library_search_s(motions: dict[str, Motion]) -> None:
+    from stimuli.library_search import library_transitions
+
+    cands = propose_candidates(motions, per_pair=2, seed=0)
+    pairs = list(dict.fromkeys((c.clip_a, c.clip_b) for c in cands))
+    table = library_transitions(
+        motions, weights=ORIGINAL, top_k=2, context_s=0.3, min_gap_s=0.5, edge_frames=2,
+        pairs=pairs, progress=False,
+    )  # fmt: skip
+    mins = [(c.clip_a, c.i, c.clip_b, c.j) for c in cands if c.reason.startswith("local-min")]
+    rows = list(table[["clip_a", "frame_i", "clip_b", "frame_j"]].itertuples(index=False))
+    assert sorted(mins) == sorted(tuple(r) for r in rows)
 
 
 def test_same_seed_same_candidates(motions: dict[str, Motion]) -> None:
