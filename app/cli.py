@@ -17,6 +17,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "app.commands.demo",
     "app.commands.cost_matrix",
     "app.commands.transitions",
+    "app.commands.roles",
     "app.commands.export",
     "app.commands.analyze",
     "app.commands.propose_labels",
