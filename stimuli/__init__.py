@@ -12,6 +12,7 @@ from stimuli.errors import (
     ShapeError,
     StimuliError,
     UnknownJointError,
+    UnmappedRolesError,
     WeightsError,
 )
 from stimuli.images import cost_matrix_image
@@ -50,6 +51,7 @@ __all__ = [
     "StimuliError",
     "Transition",
     "UnknownJointError",
+    "UnmappedRolesError",
     "WeightSet",
     "WeightsError",
     "admissible_mask",

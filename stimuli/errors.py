@@ -48,3 +48,7 @@ class LabelsError(StimuliError):
 
 class SearchError(StimuliError):
     """No admissible transition exists (clips too short for the requested context)."""
+
+
+class UnmappedRolesError(StimuliError):
+    """No joint of a motion plays any role its weight set weighs (the cost would ignore it)."""

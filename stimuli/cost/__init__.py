@@ -109,6 +109,7 @@ from stimuli.cost.polynomial import CHORD2_COEFFS, CHORD2_F32_COEFFS, chord2_pol
 from stimuli.cost.terms import RoleTerms, role_terms
 from stimuli.errors import ShapeError
 from stimuli.motion import Motion
+from stimuli.role_coverage import check_weighted_roles
 from stimuli.weights import OPTIMIZED, WeightSet
 
 log = logging.getLogger(__name__)
@@ -117,6 +118,13 @@ log = logging.getLogger(__name__)
 def _check_block(block: int | None) -> None:
     if block is not None and (isinstance(block, bool) or not isinstance(block, int) or block < 1):
         raise ShapeError(f"block must be a positive integer (columns per tile), got {block!r}")
+
+
+def _check_roles(a: Motion, b: Motion, weights: WeightSet) -> None:
+    """UnmappedRolesError when a clip maps no weighted role; a warning when it lacks some."""
+    check_weighted_roles(a, weights)
+    if b is not a:
+        check_weighted_roles(b, weights)
 
 
 def cost_matrix(
@@ -161,12 +169,19 @@ def cost_matrix(
     ndarray
         ``(N, M)`` costs, ``>= 0``, in mixed units: m^2 + rad^2 + (m/frame)^2 + (rad/frame)^2.
 
+    Raises
+    ------
+    UnmappedRolesError
+        When a clip has no joint for any role the weights weigh (the cost would be the root
+        position alone); a clip lacking only some of them gets a logged warning.
+
     Notes
     -----
     Peak memory beyond the result is O(N + M) plus a constant (see the module docstring).
     """
     b_ = a if b is None else b
     _check_pair(a, b_)
+    _check_roles(a, b_, weights)
     nu_ = _check_nu(nu, weights)
     dt = _check_dtype(dtype)
     _check_block(block)
@@ -198,6 +213,7 @@ def cost_rows(
     """
     b_ = a if b is None else b
     _check_pair(a, b_)
+    _check_roles(a, b_, weights)
     nu_ = _check_nu(nu, weights)
     dt = _check_dtype(dtype)
     idx = _check_frames(rows, a.n_frames, "rows")
