@@ -30,6 +30,7 @@ from stimuli.cost import role_terms
 from stimuli.errors import LabelsError
 from stimuli.labels import LabelledTransition, labels_digest
 from stimuli.motion import Motion
+from stimuli.role_coverage import check_weighted_roles
 from stimuli.weights import ORIGINAL, WeightSet
 
 FloatArray = npt.NDArray[np.float64]
@@ -137,6 +138,17 @@ def design_matrix(
         labels=tuple(labels),
         nu=float(nu),
     )
+
+
+def _missing_by_clip(
+    motions: Mapping[str, Motion], labels: Sequence[LabelledTransition], weights: dict[str, float]
+) -> dict[str, list[str]]:
+    """Clip -> the roles weighted by the fit that it has no joint for (clips lacking none left
+    out); each lacking clip is also logged as a warning."""
+    fitted = WeightSet(name="fitted", weights=weights)
+    clips = sorted({c for t in labels for c in (t.clip_a, t.clip_b)})
+    out = {c: list(check_weighted_roles(motions[c], fitted, strict=False)) for c in clips}
+    return {c: roles for c, roles in out.items() if roles}
 
 
 def _present_groups(motions: Mapping[str, Motion], clips: set[str]) -> set[str]:
@@ -283,6 +295,7 @@ def fit_weights(
         "residual": float(residual),
         "raw_weights": {g: float(w) for g, w in zip(d.groups, w_fit, strict=True)},
         "zeroed": list(zeroed),
+        "missing_roles": _missing_by_clip(motions, d.labels, normalised),
     }
     weights = WeightSet(name=name, weights=normalised, nu=float(d.nu), provenance=provenance)
     bad = d.b > 0.5

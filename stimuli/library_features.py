@@ -24,6 +24,7 @@ import numpy.typing as npt
 from stimuli.cost import CHORD2_COEFFS, CHORD2_F32_COEFFS, FrameFeatures, frame_features
 from stimuli.errors import SearchError, WeightsError
 from stimuli.motion import Motion
+from stimuli.role_coverage import check_weighted_roles
 from stimuli.weights import OPTIMIZED, WeightSet
 
 IntArray = npt.NDArray[np.int64]
@@ -130,6 +131,7 @@ def _clip_features(
                 f"clip {name!r} has no joint mapped to a role group with a positive weight in "
                 f"weight set {weights.name!r} (positive: {', '.join(positive)})"
             )
+        check_weighted_roles(m, weights)  # warns about weighted roles the clip lacks
         feats.append(f)
     common = set.intersection(*(set(f.keys) for f in feats))
     keys = [k for k in feats[0].keys if k in common]

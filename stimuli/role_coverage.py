@@ -36,15 +36,14 @@ def missing_roles(motion: Motion, weights: WeightSet) -> tuple[str, ...]:
 
 
 def check_weighted_roles(
-    motion: Motion, weights: WeightSet, *, warn: bool = True
+    motion: Motion, weights: WeightSet, *, warn: bool = True, strict: bool = True
 ) -> tuple[str, ...]:
-    """Raise if ``motion`` maps no weighted role; warn about and return the missing ones.
-
-    A weight set with no positive weight (only the root position counts) passes.
-    """
+    """Raise (if ``strict``) when ``motion`` maps no weighted role; warn about (if ``warn``)
+    and return the missing ones. A weight set with no positive weight (only the root position
+    counts) passes."""
     wanted = weighted_roles(weights)
     missing = missing_roles(motion, weights)
-    if wanted and len(missing) == len(wanted):
+    if strict and wanted and len(missing) == len(wanted):
         unmapped = motion.unmapped_joints
         raise UnmappedRolesError(
             f"motion {motion.name!r}: no joint plays a role weighted by {weights.summary()}, so "

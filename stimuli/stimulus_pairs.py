@@ -27,6 +27,7 @@ from stimuli.cost import cost_rows
 from stimuli.errors import StimuliError
 from stimuli.motion import Motion
 from stimuli.player_data import player_clip
+from stimuli.role_coverage import check_weighted_roles
 from stimuli.search import Transition, optimal_transition, seconds_to_frames, worst_transition
 from stimuli.weights import OPTIMIZED, ORIGINAL, WeightSet
 
@@ -294,7 +295,8 @@ def manifest(
     dict
         ``format, version, created_at, code_version, blend, weight_sets, clips``; each clip
         has ``clip_id, role, files, source_a, source_b, i, j, cut_frame, n_frames, fps,
-        duration_s, weights, costs``.
+        duration_s, weights, costs, missing_roles`` (weight set name -> the weighted roles
+        the clip has no joint for; empty lists when it has them all).
     """
     src = dict(sources or {})
     out_clips = []
@@ -314,6 +316,10 @@ def manifest(
                 "duration_s": round(c.motion.duration_s, 6),
                 "weights": c.weights,
                 "costs": {k: float(v) for k, v in c.costs.items()},
+                "missing_roles": {
+                    w.name: list(check_weighted_roles(c.motion, w, strict=False))
+                    for w in weight_sets
+                },
             }
         )
     return {

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import logging
 from dataclasses import replace
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -18,7 +20,11 @@ from stimuli import (
     cost_matrix,
     optimal_transition,
 )
+from stimuli.fitting import fit_weights
+from stimuli.labels import LabelledTransition
 from stimuli.role_coverage import check_weighted_roles, missing_roles, weighted_roles
+from stimuli.stimulus_pairs import instruction_examples, manifest
+from stimuli.synthetic import synthetic_motion
 from stimuli.weights import WeightSet
 
 A = REF.random_motion(40, 3, name="full")
@@ -82,3 +88,38 @@ def test_all_zero_weights_compare_the_root_only() -> None:
     zero = WeightSet(name="root-only", weights={})
     assert check_weighted_roles(m, zero) == ()
     assert cost_matrix(m, weights=zero).shape == (40, 40)
+
+
+def _one_legged(m: Motion) -> Motion:
+    """``m`` with its right knee's role removed (as if the rig named it unrecognisably)."""
+    return replace(m, roles={j: r for j, r in m.roles.items() if r != Role.KNEE_R})
+
+
+def test_manifest_records_missing_roles() -> None:
+    walk = _one_legged(synthetic_motion("walk", seed=0, duration_s=8.0))
+    data: dict[str, Any] = manifest(instruction_examples(walk), [ORIGINAL, OPTIMIZED])
+    for clip in data["clips"]:
+        assert clip["missing_roles"] == {"original": ["knee_r"], "optimized": ["knee_r"]}
+    full = synthetic_motion("walk", seed=0, duration_s=8.0)
+    data = manifest(instruction_examples(full), [OPTIMIZED])
+    assert all(clip["missing_roles"] == {"optimized": []} for clip in data["clips"])
+
+
+def test_fit_provenance_records_missing_roles(tmp_path: Path) -> None:
+    motions = {
+        "walk": synthetic_motion("walk", seed=1, duration_s=8.0),
+        "run": _one_legged(synthetic_motion("run", seed=3, duration_s=8.0)),
+    }
+    rng = np.random.default_rng(0)
+    labels = []
+    for k in range(24):
+        a, b = ("walk", "run")[k % 2], ("walk", "run")[(k // 2) % 2]
+        i = int(rng.integers(40, motions[a].n_frames - 40))
+        j = int(rng.integers(40, motions[b].n_frames - 40))
+        labels.append(LabelledTransition(a, i, b, j, "bad" if k % 3 else "good"))
+    fit = fit_weights(labels, motions)
+    missing = fit.weights.provenance["missing_roles"]
+    assert fit.weights.weight("knee") > 0  # these labels give the knee a weight
+    assert missing == {"run": ["knee_r"]}
+    saved = WeightSet.load(fit.weights.save(tmp_path / "fitted.toml"))
+    assert saved.provenance["missing_roles"] == missing
