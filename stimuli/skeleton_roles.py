@@ -230,6 +230,10 @@ class _Assigner:
         out: list[tuple[str, str]] = []
         for pair in (legs, arms):
             a, b = t.side(pair[0]), t.side(pair[1])
+            if a is not None and b is None:
+                b = "r" if a == "l" else "l"
+            elif b is not None and a is None:
+                a = "r" if b == "l" else "l"
             if {a, b} == {"l", "r"}:
                 out.append((str(a), str(b)))
                 continue

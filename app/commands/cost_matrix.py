@@ -161,12 +161,22 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="resample both clips to this rate before comparing (slerp; default 30, the "
         "paper's rate)",
     )
+    p.add_argument(
+        "--role-map",
+        type=Path,
+        default=None,
+        metavar="MAP.toml",
+        help="explicit 'joint name = role' mapping for both clips, overriding the recognised "
+        "roles (write one with 'transition-study roles FILE.bvh --write-map MAP.toml')",
+    )
     add_cost_arguments(p)
     p.set_defaults(handler=run_cost_matrix)
 
 
-def _load(path: Path, unit: str | float | None, fps: float) -> tuple[Motion, float]:
-    motion = stimuli.load_bvh(path, unit=unit)
+def _load(
+    path: Path, unit: str | float | None, fps: float, role_map: Path | None = None
+) -> tuple[Motion, float]:
+    motion = stimuli.load_bvh(path, unit=unit, role_map=role_map)
     native = motion.fps
     if not math.isclose(native, fps, rel_tol=1e-9):
         motion = stimuli.resample(motion, fps=fps)
@@ -176,11 +186,11 @@ def _load(path: Path, unit: str | float | None, fps: float) -> tuple[Motion, flo
 def run_cost_matrix(args: argparse.Namespace) -> int:
     """Load the clip(s) and report; StimuliError propagates (the CLI prints it, exit 2)."""
     weights = resolve_weights(args.weights)
-    a, a_fps = _load(args.a, args.unit, args.fps)
+    a, a_fps = _load(args.a, args.unit, args.fps, args.role_map)
     clips: list[tuple[str, Motion, str]] = [("A", a, f"{args.a} (file at {a_fps:g} fps)")]
     b: Motion | None = None
     if args.b is not None and args.b.resolve() != args.a.resolve():
-        b, b_fps = _load(args.b, args.unit, args.fps)
+        b, b_fps = _load(args.b, args.unit, args.fps, args.role_map)
         clips.append(("B", b, f"{args.b} (file at {b_fps:g} fps)"))
     return report(a, b, weights, args, clips=clips, out=sys.stdout)
 
@@ -195,6 +205,8 @@ def _describe(label: str, m: Motion, source: str, out: TextIO) -> None:
     out.write(f"  roles ({len(m.roles)}): {roles or 'none'}\n")
     unmapped = m.unmapped_joints
     out.write(f"  unmapped joints (weight 0): {', '.join(unmapped) if unmapped else 'none'}\n")
+    for note in m.role_notes:
+        out.write(f"  role note: {note}\n")
 
 
 def report(

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import pytest
+import reference_cost as REF
 
 import stimuli
 from app.cli import main
+from stimuli.skeleton import Skeleton
 
 RIGS = Path(__file__).resolve().parents[2] / "data" / "rigs"
 
@@ -100,3 +103,56 @@ def test_bad_input_is_a_one_line_error(tmp_path: Path, capsys: pytest.CaptureFix
     status, _, err = _run(["roles", str(tmp_path / "missing.bvh")], capsys)
     assert status == 2
     assert err.startswith("transition-study roles: error: ")
+
+
+def _one_legged_clip(path: Path) -> Path:
+    """A clip of the small test skeleton without its right leg (no hip_r, knee_r joint)."""
+    sk = REF.small_skeleton()
+    keep = [k for k, n in enumerate(sk.names) if n not in ("UpperLeg_R", "LowerLeg_R")]
+    one = Skeleton(
+        names=tuple(sk.names[k] for k in keep),
+        parents=tuple(-1 if sk.parents[k] < 0 else keep.index(sk.parents[k]) for k in keep),
+        offsets=sk.offsets[keep],
+        channels=tuple(sk.channels[k] for k in keep),
+    )
+    stimuli.save_bvh(REF.random_motion(150, 8, skeleton=one, name="one-leg"), path)
+    return path
+
+
+def test_cost_matrix_warns_about_a_missing_weighted_role(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], caplog: pytest.LogCaptureFixture
+) -> None:
+    clip = _one_legged_clip(tmp_path / "one-leg.bvh")
+    assert "hip_r" not in {r.value for r in stimuli.load_bvh(clip).roles.values()}
+    with caplog.at_level(logging.WARNING):
+        status, out, err = _run(["cost-matrix", str(clip), "--context", "1"], capsys)
+    assert status == 0, err
+    assert "optimal transition" in out
+    assert (
+        "motion 'one-leg' has no joint for the weighted roles hip_r, knee_r (weights "
+        "optimized): their terms are left out of its cost"
+    ) in caplog.text
+
+
+def test_cost_matrix_refuses_weights_that_map_no_joint(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    clip = _one_legged_clip(tmp_path / "one-leg.bvh")
+    hands = tmp_path / "hands.toml"
+    hands.write_text('name = "hands"\n[weights]\nwrist = 1.0\n', encoding="utf-8")
+    status, out, err = _run(["cost-matrix", str(clip), "--weights", str(hands)], capsys)
+    assert status == 2
+    assert err.startswith(
+        "transition-study cost-matrix: error: motion 'one-leg': no joint plays a role weighted "
+        "by hands: wrist 1 (nu = 1), so its cost would compare root positions only; unmapped "
+        "joints: Tail."
+    )
+    assert err.count("\n") == 1
+    # a mapping file that names the hands fixes it
+    roles = tmp_path / "roles.toml"
+    roles.write_text('[roles]\nLowerArm_L = "wrist_l"\nLowerArm_R = "wrist_r"\n', "utf-8")
+    status, out, err = _run(
+        ["cost-matrix", str(clip), "--weights", str(hands), "--role-map", str(roles)], capsys
+    )
+    assert status == 0, err
+    assert "wrist_l=LowerArm_L" in out
