@@ -4,11 +4,14 @@ A role names the joint whose *local rotation* orients a body segment: ``HIP_L`` 
 that rotates the left thigh (Bandai ``UpperLeg_L``, CMU ``lThigh``, Mixamo ``LeftUpLeg``),
 ``SHOULDER_L`` the one that rotates the upper arm, ``CLAVICLE_L`` the collar bone.
 
-Recognised naming schemes: the Bandai Namco Research Motiondataset, the CMU "DAZ-friendly" BVH
-conversion, CMU ASF/AMC names, Mixamo (with or without the ``mixamorig:`` prefix), and common
-generic names (``LeftUpLeg``, ``l_hip`` ...). Anything else maps by an explicit mapping
-(:func:`load_role_map` reads a TOML/JSON table ``joint name -> role``). Joints that match no
-rule are *unmapped*: they get weight 0 and :func:`unmapped_joints` lists them.
+This module holds the roles and the **name hints**: Bandai, CMU DAZ and ASF, Mixamo (with or
+without ``mixamorig:``), HumanIK (``Character1_``), Xsens, Azure Kinect (``HIP_LEFT``), Unreal
+(``thigh_l``), 3ds Max Biped (``Bip01 L Thigh``), SMPL (``L_Hip``) and snake case. A motion's
+roles come from :func:`stimuli.skeleton_roles.assign_roles`, which reads them off the hierarchy
+and uses these names only as hints and for left/right; :func:`map_roles` is the names-only
+reading. An explicit mapping (:func:`load_role_map` reads a TOML/JSON table ``joint name ->
+role``) overrides both. Joints without a role are *unmapped*: they get weight 0 and
+:func:`unmapped_joints` lists them.
 """
 
 from __future__ import annotations

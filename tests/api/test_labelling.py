@@ -103,6 +103,23 @@ def test_a_malformed_bvh_is_refused_with_the_parsers_message(
     assert "The library is empty." in alice.get("/dashboard/library").text
 
 
+def test_a_bvh_with_non_finite_values_is_refused(
+    raters: tuple[Session, Session], seeded: Settings, bvh_files: dict[str, bytes]
+) -> None:
+    alice, _ = raters
+    lines = bvh_files["walk_a"].decode().splitlines()
+    row = next(k for k, line in enumerate(lines) if line.startswith("Frame Time")) + 3
+    values = lines[row].split()
+    values[7] = "inf"
+    lines[row] = " ".join(values)
+    resp = _upload(alice, {"inf_walk": ("\n".join(lines) + "\n").encode()})
+    assert resp.status_code == 422
+    assert f"inf_walk.bvh line {row + 1}: expected a finite number (value 8), found" in resp.text
+    assert "Traceback" not in resp.text
+    assert not (seeded.data_dir / "library" / "inf_walk.bvh").exists()
+    assert "The library is empty." in alice.get("/dashboard/library").text
+
+
 def test_label_candidates_with_two_raters_then_fit_crossvalidate_and_make_stimuli(
     raters: tuple[Session, Session], bvh_files: dict[str, bytes], tmp_path: Path
 ) -> None:

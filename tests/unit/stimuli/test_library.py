@@ -52,3 +52,17 @@ def test_missing_folder_and_bad_fps(tmp_path: Path, folder: Path) -> None:
         load_library(tmp_path / "nope")
     with pytest.raises(StimuliError, match="fps must be a positive"):
         load_library(folder, fps=0.0)
+
+
+@pytest.mark.parametrize("bad", ["nan", "inf", "-inf"])
+def test_a_non_finite_channel_value_names_the_file_and_line(folder: Path, bad: str) -> None:
+    path = folder / "set_walk_a.bvh"
+    lines = path.read_text(encoding="utf-8").splitlines()
+    row = next(k for k, line in enumerate(lines) if line.startswith("Frame Time")) + 2
+    values = lines[row].split()
+    values[4] = bad
+    lines[row] = " ".join(values)
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    with pytest.raises(StimuliError, match=rf"set_walk_a.bvh line {row + 1}: expected a finite "
+                       rf"number \(value 5\), found '{bad}'"):  # fmt: skip
+        load_library(folder)
