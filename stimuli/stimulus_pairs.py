@@ -345,14 +345,27 @@ def write_stimulus_set(
     blend: Blend | None = None,
 ) -> Path:
     """Write each clip as ``<clip_id>.bvh`` and ``<clip_id>.json`` (player JSON) and the
-    ``manifest.json`` into ``out_dir`` (created); returns the manifest's path."""
+    ``manifest.json`` into ``out_dir`` (created); returns the manifest's path.
+
+    Each manifest clip also records ``sha256: {bvh, player}`` of the files written, so a
+    study that uses the set can check that the clips are the ones the manifest describes.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    hashes: dict[str, dict[str, str]] = {}
     for c in clips:
         save_bvh(c.motion, out / f"{c.clip_id}.bvh")
         doc = player_clip(c.motion, clip_id=c.clip_id)
         (out / f"{c.clip_id}.json").write_text(json.dumps(doc), encoding="utf-8")
+        hashes[c.clip_id] = {
+            "bvh": sha256_file(out / f"{c.clip_id}.bvh"),
+            "player": sha256_file(out / f"{c.clip_id}.json"),
+        }
     data = manifest(clips, weight_sets, sources=sources, blend=blend)
+    entries = data["clips"]
+    assert isinstance(entries, list)  # manifest() builds it so
+    for entry in entries:
+        entry["sha256"] = hashes[entry["clip_id"]]
     path = out / "manifest.json"
     path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
     return path

@@ -7,7 +7,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from app.study.stimulus_set import CLIP_NAMES, StimulusSet
+from app.study.stimulus_set import StimulusSet, clip_names
 from app.study.study_file import StudyConfig
 
 CLIP_FRAMES = 6
@@ -16,7 +16,7 @@ CLIP_FRAMES = 6
 def fake_stimulus_set(config: StudyConfig, clip_ids: Mapping[str, str]) -> StimulusSet:
     """Tiny valid player clips (two points, one bone) standing in for the motion library."""
     clips: dict[str, dict[str, Any]] = {}
-    for name in CLIP_NAMES:
+    for name in clip_names(config):
         frames = [[0.1 * k, 0.9, 0.0, 0.1 * k, 1.7, 0.0] for k in range(CLIP_FRAMES)]
         clips[name] = {
             "format": "transition-study/player-clip",
@@ -33,5 +33,5 @@ def fake_stimulus_set(config: StudyConfig, clip_ids: Mapping[str, str]) -> Stimu
             "frames": frames,
             "bounds": {"min": [0.0, 0.9, 0.0], "max": [0.5, 1.7, 0.0]},
         }
-    details = {n: {"i": 90, "j": 200} for n in CLIP_NAMES}
+    details = {n: {"i": 90, "j": 200} for n in clip_names(config)}
     return StimulusSet(clips=clips, details=details, manifest={"generator": "tests"})

@@ -73,14 +73,17 @@ def enrolment(session: Session, study_id: str, *, now: datetime | None = None) -
     people = list(session.scalars(select(Participant).where(Participant.study_id == study_id)))
     real = [p for p in people if not p.pilot]
     groups: dict[str, dict[str, int]] = {}
-    for g in config.groups:
+    design = config.design()
+    for g in design:
         counts = dict.fromkeys(STATUSES, 0)
         for p in real:
             if p.group == g.number:
                 counts["started"] += 1
                 counts[reported_status(p, now, timeout)] += 1
         groups[str(g.number)] = counts
-    balance = group_counts(session, study_id, now=now, timeout=timeout)
+    balance = group_counts(
+        session, study_id, now=now, timeout=timeout, groups=[g.number for g in design]
+    )
     completed = sorted(
         p.completed_at for p in real if p.status == "completed" and p.completed_at is not None
     )
@@ -103,9 +106,10 @@ def enrolment(session: Session, study_id: str, *, now: datetime | None = None) -
         "recruitment_open": study.recruitment_open,
         "pilot_mode": study.pilot_mode,
         "groups": groups,
-        "orders": {str(g.number): g.order for g in config.groups},
+        "orders": {str(g.number): g.order for g in design},
+        "pair_orders": {str(g.number): list(g.pair_order) for g in design},
         "balance": {str(k): v for k, v in balance.items()},
-        "imbalance": abs(balance[1] - balance[2]),
+        "imbalance": max(balance.values()) - min(balance.values()),
         "completions": [
             {"at": _iso(t), "n": k + 1} for k, t in enumerate(completed) if t is not None
         ],

@@ -1,4 +1,4 @@
-"""Balanced random assignment to the two order groups, in one serialised transaction.
+"""Balanced random assignment to the design's order groups, in one serialised transaction.
 
 SQLite: every transaction here starts with ``BEGIN IMMEDIATE`` (see :mod:`app.storage.db`), so one
 writer at a time. PostgreSQL: ``SELECT ... FOR UPDATE`` on the study row serialises the
@@ -8,6 +8,7 @@ simultaneous arrivals can never both see the same counts."""
 from __future__ import annotations
 
 import random
+from collections.abc import Sequence
 from datetime import datetime, timedelta
 
 from sqlalchemy import func, or_, select
@@ -28,7 +29,12 @@ def lock_study(session: Session, study_id: str) -> Study:
 
 
 def group_counts(
-    session: Session, study_id: str, *, now: datetime, timeout: timedelta
+    session: Session,
+    study_id: str,
+    *,
+    now: datetime,
+    timeout: timedelta,
+    groups: Sequence[int] = (1, 2),
 ) -> dict[int, int]:
     """Participants who count towards balance: completed, or in progress and seen recently.
 
@@ -47,21 +53,28 @@ def group_counts(
         )
         .group_by(Participant.group)
     ).all()
-    counts = {1: 0, 2: 0}
+    counts = dict.fromkeys(groups, 0)
     for group, n in rows:
         counts[int(group)] = int(n)
     return counts
 
 
 def choose_group(counts: dict[int, int], rng: random.Random) -> tuple[int, str]:
-    """The smaller group, ties broken at random; with the reason, for the record."""
-    c1, c2 = counts[1], counts[2]
-    if c1 < c2:
-        return 1, f"group 1 smaller ({c1} < {c2})"
-    if c2 < c1:
-        return 2, f"group 2 smaller ({c2} < {c1})"
-    group = rng.choice((1, 2))
-    return group, f"tie ({c1} = {c2}), random choice"
+    """The smallest group, ties broken at random; with the reason, for the record."""
+    if set(counts) == {1, 2}:  # the paper's two groups: the reasons as they always read
+        c1, c2 = counts[1], counts[2]
+        if c1 < c2:
+            return 1, f"group 1 smaller ({c1} < {c2})"
+        if c2 < c1:
+            return 2, f"group 2 smaller ({c2} < {c1})"
+        group = rng.choice((1, 2))
+        return group, f"tie ({c1} = {c2}), random choice"
+    low = min(counts.values())
+    smallest = sorted(g for g, n in counts.items() if n == low)
+    group = smallest[0] if len(smallest) == 1 else rng.choice(smallest)
+    if len(smallest) == 1:
+        return group, f"group {group} smallest ({low})"
+    return group, f"{len(smallest)} of {len(counts)} groups tie at {low}, random choice"
 
 
 def assign(
@@ -73,8 +86,12 @@ def assign(
     timeout: timedelta,
     rng: random.Random,
 ) -> Assignment:
-    """Assign ``participant`` (not yet flushed) a group; caller holds the study lock."""
-    counts = group_counts(session, participant.study_id, now=now, timeout=timeout)
+    """Assign ``participant`` (not yet flushed) a group; caller holds the study lock.
+
+    ``orders`` maps every design group's number to its version order."""
+    counts = group_counts(
+        session, participant.study_id, now=now, timeout=timeout, groups=sorted(orders)
+    )
     group, reason = choose_group(counts, rng)
     participant.group = group
     participant.order = orders[group]
@@ -82,8 +99,9 @@ def assign(
         participant_id=participant.id,
         study_id=participant.study_id,
         group=group,
-        count_group_1=counts[1],
-        count_group_2=counts[2],
+        count_group_1=counts.get(1, 0),
+        count_group_2=counts.get(2, 0),
+        counts={str(g): n for g, n in counts.items()},
         reason=reason,
         assigned_at=now,
     )

@@ -222,7 +222,7 @@ def _new_participant(
         pilot=pilot,
     )
     timeout = timedelta(minutes=config.abandonment_timeout_minutes)
-    orders: dict[int, str] = {g.number: g.order for g in config.groups}
+    orders: dict[int, str] = {g.number: g.order for g in config.design()}
     assign(session, participant, orders=orders, now=now, timeout=timeout, rng=rng)
     session.commit()
     return Enrolment(participant, nonce, False)

@@ -121,7 +121,7 @@ class Participant(Base):
 
     __table_args__ = (
         UniqueConstraint("study_id", "recruiter_label_hash", name="uq_participants_label"),
-        CheckConstraint('"group" IN (1, 2)', name="ck_participants_group"),
+        CheckConstraint('"group" >= 1', name="ck_participants_group"),
         CheckConstraint(
             "status IN ('in_progress', 'completed', 'excluded')", name="ck_participants_status"
         ),
@@ -141,6 +141,8 @@ class Assignment(Base):
     group: Mapped[int] = mapped_column(Integer)
     count_group_1: Mapped[int] = mapped_column(Integer)
     count_group_2: Mapped[int] = mapped_column(Integer)
+    counts: Mapped[dict[str, int] | None] = mapped_column(JSON)
+    """Every design group's count (``"number" -> n``; migration 0003, ``None`` before)."""
     reason: Mapped[str] = mapped_column(String(200))
     assigned_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
 

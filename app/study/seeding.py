@@ -15,7 +15,7 @@ from sqlalchemy.orm import Session
 
 from app.settings import Settings
 from app.storage.models import Stimulus, Study
-from app.study.stimulus_set import CLIP_NAMES, StimulusSet, build_stimulus_set
+from app.study.stimulus_set import StimulusSet, build_stimulus_set, clip_names
 from app.study.study_file import StudyConfig
 
 logger = logging.getLogger(__name__)
@@ -50,8 +50,17 @@ def _write_atomic(path: Path, data: Mapping[str, Any]) -> None:
     tmp.replace(path)
 
 
+def _cost_function(name: str) -> str | None:
+    cost = name.rsplit(".", 1)[-1]
+    return cost if cost in ("original", "optimized") else None
+
+
 def _label(config: StudyConfig, name: str) -> str:
-    return f"{config.pair.id}-{name}" if name in ("original", "optimized") else name
+    cost = _cost_function(name)
+    if cost is None:
+        return name
+    pair_id = name.rsplit(".", 1)[0] if "." in name else config.pair_ids[0]
+    return f"{pair_id}-{cost}"
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,18 +72,28 @@ class GeneratedStimuli:
 
 
 def generate_stimuli(
-    settings: Settings, study_id: str, config: StudyConfig, *, builder: Builder | None = None
+    settings: Settings,
+    study_id: str,
+    config: StudyConfig,
+    *,
+    builder: Builder | None = None,
+    base_dir: Path | None = None,
 ) -> GeneratedStimuli:
     """Build ``config``'s clips (new opaque ids) and write them under the stimuli directory.
 
     Takes seconds and touches no database, so a caller that has committed keeps SQLite's
-    write lock free meanwhile; :func:`add_stimuli` then stores the rows."""
-    clip_ids = {name: "c_" + secrets.token_hex(6) for name in CLIP_NAMES}
-    built = (builder or build_stimulus_set)(config, clip_ids)
+    write lock free meanwhile; :func:`add_stimuli` then stores the rows. ``base_dir``: the
+    study file's folder, against which its paths (BVH, weights, a stimulus set) resolve."""
+    names = clip_names(config)
+    clip_ids = {name: "c_" + secrets.token_hex(6) for name in names}
+    if builder is None:
+        built = build_stimulus_set(config, clip_ids, base_dir=base_dir)
+    else:
+        built = builder(config, clip_ids)
     directory = settings.stimuli_dir / study_id
     directory.mkdir(parents=True, exist_ok=True)
     rows = []
-    for name in CLIP_NAMES:
+    for name in names:
         clip = built.clips[name]
         check_clip(clip, name=name)
         if clip.get("clip_id") != clip_ids[name]:
@@ -85,7 +104,7 @@ def generate_stimuli(
                 study_id=study_id,
                 name=name,
                 label=_label(config, name),
-                cost_function=name if name in ("original", "optimized") else None,
+                cost_function=_cost_function(name),
                 n_frames=int(clip["n_frames"]),
                 fps=float(clip["fps"]),
                 file_name=f"{clip_ids[name]}.json",
@@ -116,7 +135,9 @@ def seed_study(
     source_path: Path,
     builder: Builder | None = None,
 ) -> tuple[Study, bool]:
-    """The study row for ``config``, created (with its clips) when absent; ``(study, created)``."""
+    """The study row for ``config``, created (with its clips) when absent; ``(study, created)``.
+
+    Paths in the study file are resolved against ``source_path``'s folder."""
     existing = session.get(Study, config.id)
     if existing is not None:
         if existing.config_sha256 != config.sha256():
@@ -134,6 +155,8 @@ def seed_study(
         source_path=str(source_path),
         manifest={},
     )
-    add_stimuli(session, study, generate_stimuli(settings, config.id, config, builder=builder))
+    base_dir = Path(source_path).resolve().parent
+    generated = generate_stimuli(settings, config.id, config, builder=builder, base_dir=base_dir)
+    add_stimuli(session, study, generated)
     session.commit()
     return study, True

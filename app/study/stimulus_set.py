@@ -1,25 +1,47 @@
-"""The demo study's stimulus set, built with the motion library's stimulus pipeline.
+"""A study's stimulus set: its clips built with the motion library's stimulus pipeline.
 
-The study file names generated motions (``stimuli.synthetic_motion`` specs); this module turns
-them into the four player clips of the flow with :func:`stimuli.stimulus_pairs.stimulus_pair`
-(each weight set's globally optimal transition, 3 s + 3 s, no blending) and
-:func:`stimuli.stimulus_pairs.instruction_examples` (an uncut walk, the highest-cost
-transition), and records the library's manifest.
+The study file names motions (BVH excerpts or generated ``stimuli.synthetic_motion`` specs)
+and, per pair, two weight sets; this module turns them into the player clips of the flow with
+:func:`stimuli.stimulus_pairs.stimulus_pair` (each weight set's globally optimal transition,
+3 s + 3 s, no blending) and :func:`stimuli.stimulus_pairs.instruction_examples` (an uncut
+walk, the highest-cost transition), and records the manifest: per clip the source files and
+their SHA-256, frames, costs, weight provenance. A study with ``stimuli = "manifest.json"``
+takes its clips from a stimulus set instead (:mod:`app.study.set_manifest`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
+from app.study.motion_sources import LoadedMotion, load_motion, pair_weight_sets
 from app.study.study_file import MotionSpec, StudyConfig
-from stimuli import OPTIMIZED, ORIGINAL, Motion, cost_matrix, player_clip, synthetic_motion
+from stimuli import cost_matrix, player_clip
 from stimuli.images import cost_matrix_image
 from stimuli.search import Transition
 from stimuli.stimulus_pairs import StimulusClip, instruction_examples, manifest, stimulus_pair
+from stimuli.weights import WeightSet
 
-CLIP_NAMES: tuple[str, ...] = ("example_walk", "example_bad", "original", "optimized")
+EXAMPLE_NAMES: tuple[str, str] = ("example_walk", "example_bad")
+COST_FUNCTIONS: tuple[str, str] = ("original", "optimized")
+CLIP_NAMES: tuple[str, ...] = (*EXAMPLE_NAMES, *COST_FUNCTIONS)
+"""The clip names of a single-pair study."""
+
+
+def clip_name(config: StudyConfig, pair_id: str, cost_function: str) -> str:
+    """The stored name of a pair's clip: ``original`` in a single-pair study, else
+    ``<pair_id>.original``."""
+    return cost_function if len(config.pair_ids) == 1 else f"{pair_id}.{cost_function}"
+
+
+def clip_names(config: StudyConfig) -> tuple[str, ...]:
+    """Every clip name of ``config``: the two examples, then each pair's two versions."""
+    return (
+        *EXAMPLE_NAMES,
+        *(clip_name(config, p, c) for p in config.pair_ids for c in COST_FUNCTIONS),
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,68 +55,138 @@ class StimulusSet:
     details: dict[str, dict[str, Any]]
     manifest: dict[str, Any] = field(default_factory=dict)
     images: dict[str, bytes] = field(default_factory=dict)
-    """PNG per weight set: the pair's cost matrix with both chosen transitions marked."""
-
-
-def _motion(spec: MotionSpec) -> Motion:
-    return synthetic_motion(spec.kind, seed=spec.seed, duration_s=spec.duration_s, fps=spec.fps)
+    """PNG per image name: a pair's cost matrix with both chosen transitions marked."""
 
 
 def _details(clip: StimulusClip, **extra: Any) -> dict[str, Any]:
     return {"i": clip.i, "j": clip.j, "cut_frame": clip.cut_frame, **dict(clip.costs), **extra}
 
 
-def build_stimulus_set(config: StudyConfig, clip_ids: Mapping[str, str]) -> StimulusSet:
-    """Generate the four clips of ``config`` (clip JSON ids taken from ``clip_ids``)."""
-    pair = config.pair
-    a = _motion(pair.motion)
-    b = _motion(pair.second_motion) if pair.second_motion is not None else None
-    sets = [
-        type(w)(name=w.name, weights=w.weights, nu=pair.nu, provenance=w.provenance)
-        for w in (ORIGINAL, OPTIMIZED)
-    ]
-    original, optimized = stimulus_pair(
-        a, b, weight_sets=sets, context_s=pair.context_s, min_gap_s=pair.min_gap_s
-    )
+class _Motions:
+    """Loads each distinct motion spec once."""
+
+    def __init__(self, config: StudyConfig, base_dir: Path) -> None:
+        self.config, self.base_dir = config, base_dir
+        self.loaded: dict[str, LoadedMotion] = {}
+
+    def get(self, spec: MotionSpec, field: str) -> LoadedMotion:
+        key = spec.model_dump_json()
+        if key not in self.loaded:
+            self.loaded[key] = load_motion(
+                spec, base_dir=self.base_dir, fps=self.config.fps, field=field
+            )
+        return self.loaded[key]
+
+    def sources(self) -> dict[str, str | Path | None]:
+        # keyed by the excerpt's name: a trimmed motion "X[a:b]" then gets frame_offset a
+        return {str(m.record["excerpt"]): m.path for m in self.loaded.values()}
+
+    def records(self) -> dict[str, dict[str, Any]]:
+        return {m.motion.name: m.record for m in self.loaded.values()}
+
+
+def _images(
+    a: LoadedMotion, b: LoadedMotion | None, clips: list[StimulusClip], sets: list[WeightSet]
+) -> dict[str, tuple[bytes, float, float]]:
+    marks = [Transition(c.i, c.j, c.costs[c.weights]) for c in clips]
+    out = {}
+    for w in sets:
+        d = cost_matrix(a.motion, None if b is None else b.motion, weights=w)
+        out[w.name] = cost_matrix_image(d, marks=marks)
+    return out
+
+
+def build_stimulus_set(
+    config: StudyConfig, clip_ids: Mapping[str, str], *, base_dir: Path | None = None
+) -> StimulusSet:
+    """Make every clip of ``config`` (clip JSON ids from ``clip_ids``, keyed by clip name).
+
+    ``base_dir``: the study file's folder, against which its paths are resolved (default:
+    the working directory).
+    """
+    base = Path.cwd() if base_dir is None else base_dir
+    if config.stimuli is not None:
+        from app.study.set_manifest import stimulus_set_from_manifest
+
+        return stimulus_set_from_manifest(config, clip_ids, base_dir=base)
+    motions = _Motions(config, base)
+    clips: dict[str, dict[str, Any]] = {}
+    details: dict[str, dict[str, Any]] = {}
+    images: dict[str, bytes] = {}
+    image_info: dict[str, Any] = {}
+    pair_entries: list[dict[str, Any]] = []
+    first: tuple[list[StimulusClip], list[WeightSet]] | None = None
+    single = len(config.pairs) == 1
+    for index, pair in enumerate(config.pairs):
+        a = motions.get(pair.motion, f"pairs.{index}.motion")
+        b = (
+            motions.get(pair.second_motion, f"pairs.{index}.second_motion")
+            if pair.second_motion is not None
+            else None
+        )
+        sets = pair_weight_sets(pair, base_dir=base, index=index)
+        versions = stimulus_pair(
+            a.motion,
+            None if b is None else b.motion,
+            weight_sets=sets,
+            context_s=pair.context_s,
+            min_gap_s=pair.min_gap_s,
+        )
+        first = first or (versions, sets)
+        for clip in versions:
+            name = clip_name(config, pair.id, clip.weights)
+            clips[name] = player_clip(clip.motion, clip_id=clip_ids[name])
+            details[name] = _details(clip, pair_id=pair.id, cost_function=clip.weights)
+        for weights_name, (png, lo, hi) in _images(a, b, versions, sets).items():
+            image = weights_name if single else f"{pair.id}-{weights_name}"
+            images[image] = png
+            image_info[image] = {
+                "file": f"cost-{image}.png",
+                "min": lo,
+                "max": hi,
+                "marks": ["original (first colour)", "optimized (second colour)"],
+            }
+        original, optimized = versions
+        pair_entries.append(
+            {
+                "pair_id": pair.id,
+                "motion": pair.motion.model_dump(),
+                "second_motion": pair.second_motion.model_dump() if pair.second_motion else None,
+                "clips": {c.weights: clip_name(config, pair.id, c.weights) for c in versions},
+                "transitions": {c.weights: {"i": c.i, "j": c.j} for c in versions},
+                "transitions_differ": (original.i, original.j) != (optimized.i, optimized.j),
+                "weight_sets": [w.to_dict() for w in sets],
+                "manifest": manifest(versions, sets, sources=motions.sources()),
+            }
+        )
+    assert first is not None  # the study file has at least one pair
+    versions, sets = first
+    walk_spec, bad_spec = config.example_walk.motion, config.example_bad.motion
+    assert walk_spec is not None
+    assert bad_spec is not None
     walk, bad = instruction_examples(
-        _motion(config.example_walk.motion),
-        _motion(config.example_bad.motion),
+        motions.get(walk_spec, "example_walk.motion").motion,
+        motions.get(bad_spec, "example_bad.motion").motion,
         weights=sets[0],
         weight_sets=sets,
     )
-    by_name = {
-        "original": original,
-        "optimized": optimized,
-        "example_walk": walk,
-        "example_bad": bad,
-    }
-    clips = {
-        name: player_clip(clip.motion, clip_id=clip_ids[name]) for name, clip in by_name.items()
-    }
-    details = {
-        "original": _details(original, pair_id=pair.id, cost_function="original"),
-        "optimized": _details(optimized, pair_id=pair.id, cost_function="optimized"),
-        "example_walk": _details(walk, kind="continuous"),
-        "example_bad": _details(bad, kind="highest_cost"),
-    }
-    images: dict[str, bytes] = {}
-    image_info: dict[str, Any] = {}
-    marks = [Transition(c.i, c.j, c.costs[c.weights]) for c in (original, optimized)]
-    for w in sets:
-        png, lo, hi = cost_matrix_image(cost_matrix(a, b, weights=w), marks=marks)
-        images[w.name] = png
-        image_info[w.name] = {
-            "file": f"cost-{w.name}.png",
-            "min": lo,
-            "max": hi,
-            "marks": ["original (first colour)", "optimized (second colour)"],
-        }
-    data = manifest([original, optimized, walk, bad], sets)
+    for name, clip, kind in (
+        ("example_walk", walk, "continuous"),
+        ("example_bad", bad, "highest_cost"),
+    ):
+        clips[name] = player_clip(clip.motion, clip_id=clip_ids[name])
+        details[name] = _details(clip, kind=kind)
+    shown = [*versions, walk, bad] if single else [walk, bad]
+    data: dict[str, Any] = manifest(shown, sets, sources=motions.sources())
     data["cost_matrix_images"] = image_info
-    data.update(
-        pair_id=pair.id,
-        motion=pair.motion.model_dump(),
-        second_motion=pair.second_motion.model_dump() if pair.second_motion else None,
-        transitions_differ=(original.i, original.j) != (optimized.i, optimized.j),
-    )
+    data["motions"] = motions.records()
+    data["pairs"] = pair_entries
+    if single:
+        entry = pair_entries[0]
+        data.update(
+            pair_id=entry["pair_id"],
+            motion=entry["motion"],
+            second_motion=entry["second_motion"],
+            transitions_differ=entry["transitions_differ"],
+        )
     return StimulusSet(clips=clips, details=details, manifest=data, images=images)

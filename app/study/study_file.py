@@ -8,15 +8,42 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal, Self
 
-from pydantic import BaseModel, ConfigDict, Field, HttpUrl, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    HttpUrl,
+    Tag,
+    ValidationError,
+    model_validator,
+)
+
+from app.study.design import DesignGroup, Order, design_groups
+from app.study.toml_lines import key_lines, line_of
 
 Slug = Annotated[str, Field(pattern=r"^[a-z][a-z0-9_-]{0,63}$")]
-Order = Literal["original_first", "optimized_first"]
 MotionKind = Literal["walk", "run", "dance", "gesture"]
+MAX_PAIRS = 8
+BUILTIN_WEIGHTS = ("original", "optimized")
+WEIGHT_SUFFIXES = (".json", ".toml")
+
+
+STIMULUS_SET_PAIR_ID = "set"
 
 
 class StudyFileError(ValueError):
     """A study file is missing, is not TOML, or does not validate (names the field)."""
+
+
+class FieldProblem(ValueError):
+    """A check across fields that knows which field is wrong (``"pairs.0.motion"``)."""
+
+    def __init__(self, field: str, message: str) -> None:
+        super().__init__(message)
+        self.field: tuple[str | int, ...] = tuple(
+            int(p) if p.isdigit() else p for p in field.split(".")
+        )
 
 
 class _Strict(BaseModel):
@@ -50,30 +77,106 @@ class ScreeningQuestion(_Strict):
         return self
 
 
-class MotionSpec(_Strict):
+class GeneratedMotion(_Strict):
+    """A motion made by ``stimuli.synthetic_motion`` (the demo and the tests)."""
+
     kind: MotionKind
     seed: int = 0
     duration_s: float = Field(default=12.0, gt=6.0, le=600.0)
     fps: float = Field(default=30.0, gt=0.0, le=240.0)
 
 
+class BvhMotion(_Strict):
+    """An excerpt of a BVH file, resampled to the study's ``fps``.
+
+    ``file`` is relative to the study file; ``start_s``/``end_s`` cut the take (seconds of
+    the file, before resampling); ``trim_idle`` then drops a still start and end (mean joint
+    speed below 0.15 m/s, as ``reproduce`` does with the dance); ``unit`` is the file's length
+    unit (``"cm"``, ``"m"`` or metres per unit; default: the loader's guess).
+    """
+
+    file: str = Field(min_length=1, max_length=500)
+    start_s: float = Field(default=0.0, ge=0.0)
+    end_s: float | None = Field(default=None, gt=0.0)
+    trim_idle: bool = True
+    unit: Literal["cm", "m"] | Annotated[float, Field(gt=0.0)] | None = None
+
+    @model_validator(mode="after")
+    def _span(self) -> Self:
+        if not self.file.lower().endswith(".bvh"):
+            raise FieldProblem("file", f"file must name a .bvh file, got {self.file!r}")
+        if self.end_s is not None and self.end_s <= self.start_s:
+            raise FieldProblem(
+                "end_s", f"end_s ({self.end_s}) must be after start_s ({self.start_s})"
+            )
+        return self
+
+
+def _motion_kind(value: Any) -> str:
+    if isinstance(value, BvhMotion) or (isinstance(value, dict) and "file" in value):
+        return "bvh"
+    return "generated"
+
+
+MotionSpec = Annotated[
+    Annotated[GeneratedMotion, Tag("generated")] | Annotated[BvhMotion, Tag("bvh")],
+    Discriminator(_motion_kind),
+]
+"""A generated motion (``kind``, ``seed``, ...) or a BVH excerpt (``file``, ``start_s``, ...)."""
+
+
 class ExampleClip(_Strict):
-    motion: MotionSpec
+    motion: MotionSpec | None = None
+    """Required with ``pairs``; with ``stimuli = ...`` ``None`` takes the set's example clip."""
     title: str
     paragraphs: list[str] = Field(min_length=1)
 
 
+WeightsSpec = Annotated[str, Field(min_length=1, max_length=500)]
+
+
+def _check_weights(value: str, field: str) -> None:
+    if value not in BUILTIN_WEIGHTS and not value.lower().endswith(WEIGHT_SUFFIXES):
+        raise ValueError(
+            f"{field} must be 'original', 'optimized' or a weights file (.json/.toml from "
+            f"`transition-study fit`), got {value!r}"
+        )
+
+
+PairSlug = Annotated[str, Field(pattern=r"^[a-z][a-z0-9_-]{0,47}$")]  # + ".optimized" <= 64
+
+
 class StimulusPair(_Strict):
-    id: Slug
+    """One motion (or A into B) and the two weight sets whose optimal transitions are shown.
+
+    ``original_weights`` plays the part of the paper's original (Lee) weights and
+    ``optimized_weights`` the fitted ones: built-in names or weights files relative to the
+    study file. ``nu``: ``None`` keeps each weight set's own velocity weight.
+    """
+
+    id: PairSlug
     motion: MotionSpec
     second_motion: MotionSpec | None = None
-    nu: float = Field(default=1.0, ge=0.0)
+    original_weights: WeightsSpec = "original"
+    optimized_weights: WeightsSpec = "optimized"
+    nu: float | None = Field(default=None, ge=0.0)
     context_s: float = Field(default=3.0, gt=0.0)
     min_gap_s: float = Field(default=1.0, ge=0.0)
 
+    @model_validator(mode="after")
+    def _weights(self) -> Self:
+        _check_weights(self.original_weights, "original_weights")
+        _check_weights(self.optimized_weights, "optimized_weights")
+        if self.original_weights == self.optimized_weights:
+            raise ValueError(
+                f"original_weights and optimized_weights are both {self.original_weights!r}; "
+                "a pair compares two different weight sets"
+            )
+        return self
+
 
 class OrderGroup(_Strict):
-    number: Literal[1, 2]
+    number: int = Field(ge=1, le=2)
     order: Order
 
 
@@ -122,10 +225,17 @@ class StudyConfig(_Strict):
     consent: ConsentPage
     screening: list[ScreeningQuestion] = Field(min_length=1)
     instructions: list[Page] = Field(min_length=1)
+    fps: float = Field(default=30.0, gt=0.0, le=240.0)
+    """Frame rate of every clip, frames per second (BVH motion is resampled to it)."""
+    stimuli: str | None = Field(default=None, min_length=1, max_length=500)
+    """A stimulus set's manifest.json (from ``transition-study stimuli`` or the dashboard),
+    relative to the study file; instead of ``pairs`` and the examples' motions."""
     example_walk: ExampleClip
     example_bad: ExampleClip
-    pairs: list[StimulusPair] = Field(min_length=1, max_length=1)
-    groups: list[OrderGroup] = Field(min_length=2, max_length=2)
+    pairs: list[StimulusPair] = Field(default_factory=list, max_length=MAX_PAIRS)
+    groups: list[OrderGroup] = Field(default_factory=list, max_length=2)
+    """Only for one pair (default: group 1 original first, group 2 optimized first); with
+    several pairs the groups come from the design (:mod:`app.study.design`)."""
     items: list[Item] = Field(min_length=1)
     sequence_intro: list[str] = Field(
         default_factory=lambda: ["Watch the animation once from start to finish."]
@@ -133,21 +243,36 @@ class StudyConfig(_Strict):
 
     @model_validator(mode="after")
     def _consistent(self) -> Self:
-        if sorted(g.number for g in self.groups) != [1, 2]:
-            raise ValueError("groups must be numbered 1 and 2, once each")
-        if {g.order for g in self.groups} != {"original_first", "optimized_first"}:
-            raise ValueError(
-                "groups must cover both orders: one 'original_first', one 'optimized_first'"
-            )
+        self._check_stimuli()
+        if self.groups or len(self.pair_ids) == 1:
+            if len(self.pair_ids) > 1:
+                raise FieldProblem(
+                    "groups",
+                    "groups are derived from the design when a study has several pairs "
+                    "(balanced Latin square x version orders); remove the [[groups]] tables",
+                )
+            if sorted(g.number for g in self.groups) not in ([], [1, 2]):
+                raise FieldProblem("groups", "groups must be numbered 1 and 2, once each")
+            if self.groups and {g.order for g in self.groups} != {
+                "original_first",
+                "optimized_first",
+            }:
+                raise FieldProblem(
+                    "groups",
+                    "groups must cover both orders: one 'original_first', one 'optimized_first'",
+                )
         for name, ids in (
             ("items", [i.id for i in self.items]),
             ("screening", [q.id for q in self.screening]),
+            ("pairs", [p.id for p in self.pairs]),
         ):
             dupes = sorted({x for x in ids if ids.count(x) > 1})
             if dupes:
-                raise ValueError(f"{name} ids must be unique; repeated: {dupes}")
+                raise FieldProblem(name, f"{name} ids must be unique; repeated: {dupes}")
         if not self.rating_items or not self.comparison_items:
-            raise ValueError("items need at least one 'rating' and one 'comparison' item")
+            raise FieldProblem(
+                "items", "items need at least one 'rating' and one 'comparison' item"
+            )
         return self
 
     @property
@@ -158,16 +283,55 @@ class StudyConfig(_Strict):
     def comparison_items(self) -> list[Item]:
         return [i for i in self.items if i.kind == "comparison"]
 
+    def _check_stimuli(self) -> None:
+        examples = {"example_walk": self.example_walk, "example_bad": self.example_bad}
+        if self.stimuli is not None:
+            if not self.stimuli.endswith(".json"):
+                raise FieldProblem(
+                    "stimuli", f"stimuli must name a manifest .json file, got {self.stimuli!r}"
+                )
+            if self.pairs:
+                raise FieldProblem(
+                    "pairs", "give either stimuli (a stimulus set) or [[pairs]], not both"
+                )
+            return
+        if not self.pairs:
+            raise FieldProblem(
+                "pairs",
+                f"give 1 to {MAX_PAIRS} [[pairs]] (or stimuli = a stimulus set's manifest.json)",
+            )
+        missing = [name for name, ex in examples.items() if ex.motion is None]
+        if missing:
+            raise FieldProblem(f"{missing[0]}.motion", "Field required (a motion to show)")
+
+    @property
+    def pair_ids(self) -> list[str]:
+        """The stimulus pairs' ids in study-file order (``["set"]`` for a stimulus set)."""
+        return [p.id for p in self.pairs] if self.pairs else [STIMULUS_SET_PAIR_ID]
+
     @property
     def pair(self) -> StimulusPair:
+        """The first (in a single-pair study, the only) pair."""
         return self.pairs[0]
 
+    def design(self) -> list[DesignGroup]:
+        """The order groups of the design (:func:`app.study.design.design_groups`)."""
+        orders: dict[int, Order] = {g.number: g.order for g in self.groups} or {
+            1: "original_first",
+            2: "optimized_first",
+        }
+        return design_groups(self.pair_ids, orders)
+
+    def group(self, number: int) -> DesignGroup:
+        """Design group ``number``; ``ValueError`` when there is none."""
+        for g in self.design():
+            if g.number == number:
+                return g
+        raise ValueError(f"group {number} is not defined; expected 1 to {len(self.design())}")
+
     def order_of(self, group: int) -> Order:
-        """The presentation order of ``group``."""
-        for g in self.groups:
-            if g.number == group:
-                return g.order
-        raise ValueError(f"group {group} is not defined; expected 1 or 2")
+        """The version order of ``group``."""
+        return self.group(group).order
 
     def sha256(self) -> str:
         """A stable digest of the validated definition."""
@@ -175,20 +339,40 @@ class StudyConfig(_Strict):
         return hashlib.sha256(blob).hexdigest()
 
 
-def _format(exc: ValidationError, source: str) -> str:
+def _format(exc: ValidationError, source: str, text: str | None) -> str:
     lines = [f"{source}: invalid study file ({exc.error_count()} problem(s))"]
+    positions = key_lines(text) if text is not None else {}
     for err in exc.errors():
-        field = ".".join(str(p) for p in err["loc"]) or "(top level)"
-        lines.append(f"  {field}: {err['msg']}")
+        # the motion union's tags ("bvh", "generated") are not fields of the file
+        loc = tuple(p for p in err["loc"] if p not in ("bvh", "generated"))
+        message = err["msg"].removeprefix("Value error, ")
+        problem = err.get("ctx", {}).get("error")
+        if isinstance(problem, FieldProblem):  # a check across fields names its field
+            loc = (*loc, *problem.field)
+        field = ".".join(str(p) for p in loc) or "(top level)"
+        line = line_of(positions, loc)
+        where = f" (line {line})" if line is not None else ""
+        lines.append(f"  {field}{where}: {message}")
     return "\n".join(lines)
 
 
-def parse_study(data: dict[str, Any], *, source: str = "<study>") -> StudyConfig:
-    """Validate an already-parsed study mapping."""
+def parse_study(
+    data: dict[str, Any], *, source: str = "<study>", text: str | None = None
+) -> StudyConfig:
+    """Validate an already-parsed study mapping (``text``: its TOML, for line numbers)."""
     try:
         return StudyConfig.model_validate(data)
     except ValidationError as exc:
-        raise StudyFileError(_format(exc, source)) from exc
+        raise StudyFileError(_format(exc, source, text)) from exc
+
+
+def parse_study_text(text: str, *, source: str = "<study>") -> StudyConfig:
+    """Parse and validate study TOML ``text``; errors name the field and its line."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise StudyFileError(f"{source}: not valid TOML: {exc}") from exc
+    return parse_study(data, source=source, text=text)
 
 
 def load_study(path: Path) -> StudyConfig:
@@ -197,8 +381,6 @@ def load_study(path: Path) -> StudyConfig:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError as exc:
         raise StudyFileError(f"{path}: study file not found") from exc
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise StudyFileError(f"{path}: not valid TOML: {exc}") from exc
-    return parse_study(data, source=str(path))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise StudyFileError(f"{path}: cannot read the study file: {exc}") from exc
+    return parse_study_text(text, source=str(path))

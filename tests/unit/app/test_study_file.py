@@ -48,7 +48,10 @@ def test_demo_is_the_paper_protocol() -> None:
         (lambda d: d["items"][0].update(kind="scale"), "items.0.kind"),
         (lambda d: d.pop("contact"), "contact: Field required"),
         (lambda d: d.update(abandonment_timeout_minutes=0), "abandonment_timeout_minutes"),
-        (lambda d: d["pairs"].append(dict(d["pairs"][0])), "pairs: List should have at most 1"),
+        (
+            lambda d: d["pairs"].append(dict(d["pairs"][0], id="second")),
+            "groups are derived from the design when a study has several pairs",
+        ),
         (lambda d: d["items"].append(dict(d["items"][0])), "repeated: ['quality']"),
         (lambda d: d.update(colour="red"), "colour: Extra inputs are not permitted"),
         (lambda d: d.update(title="t" * 201), "title: String should have at most 200"),
