@@ -163,6 +163,14 @@ def report_data(result: StudyAnalysis) -> dict[str, Any]:
         "power_sensitivity": result.sensitivity,
         "tool_versions": tool_versions(),
     }
+    if result.mixed_model is not None:
+        data["design"]["pairs"] = list(result.pairs)
+        data["design"]["note"] = "several pairs: tables of each participant's mean over the pairs"
+        data["mixed_model"] = {
+            "fixed": result.mixed_model,
+            "variance": result.mixed_model_variance,
+            "per_pair_anova": result.per_pair,
+        }
     cleaned: dict[str, Any] = _clean(data)
     return cleaned
 

@@ -35,6 +35,8 @@ COLUMNS: tuple[str, ...] = (
     "group",
     "order",
     "position",
+    "pair_id",
+    "session_position",
     "stimulus_id",
     "cost_function",
     "item_id",
@@ -46,12 +48,23 @@ COLUMNS: tuple[str, ...] = (
 )
 """The responses columns, in SPEC §6 order."""
 
+OPTIONAL_COLUMNS: dict[str, str] = {"pair_id": "pair", "session_position": ""}
+"""Columns a single-pair export made before several pairs existed may lack, with the value
+they take then (one pair, called ``pair``)."""
+
 ORDERS: tuple[str, str] = ("original_first", "optimized_first")
 ORDER_OF_GROUP: dict[int, str] = {1: "original_first", 2: "optimized_first"}
 COST_FUNCTIONS: tuple[str, str] = ("original", "optimized")
 ITEM_KINDS: tuple[str, str] = ("rating", "comparison")
 RATING_MIN, RATING_MAX = 0, 4
-_STRING_COLUMNS = ("study_id", "participant_id", "order", "stimulus_id", "cost_function")
+_STRING_COLUMNS = (
+    "study_id",
+    "participant_id",
+    "order",
+    "pair_id",
+    "stimulus_id",
+    "cost_function",
+)
 _STRING_COLUMNS_2 = ("item_id", "item_kind", "answered_at")
 
 
@@ -110,6 +123,12 @@ def _check_allowed(df: pd.DataFrame, col: str, s: pd.Series, allowed: tuple[obje
         )
 
 
+def order_of_group(group: int) -> str:
+    """The version order of design group ``group``: odd original first, even optimized first
+    (the paper's groups 1 and 2, and every design group of a several-pair study)."""
+    return ORDERS[(int(group) - 1) % 2]
+
+
 def validate_responses(df: pd.DataFrame, *, require_complete: bool = True) -> pd.DataFrame:
     """Check a responses table against SPEC §6 and return a normalised copy.
 
@@ -137,6 +156,9 @@ def validate_responses(df: pd.DataFrame, *, require_complete: bool = True) -> pd
     """
     if not isinstance(df, pd.DataFrame):
         raise SchemaError(f"responses must be a pandas DataFrame, got {type(df).__name__}")
+    absent = {c: v for c, v in OPTIONAL_COLUMNS.items() if c not in df.columns}
+    if absent:
+        df = df.assign(**absent)
     missing = [c for c in COLUMNS if c not in df.columns]
     if missing:
         raise SchemaError(
@@ -155,7 +177,15 @@ def validate_responses(df: pd.DataFrame, *, require_complete: bool = True) -> pd
     out = pd.DataFrame(index=df.index)
     for col in (*_STRING_COLUMNS, *_STRING_COLUMNS_2):
         out[col] = _text(df[col])
-    for col in ("study_id", "participant_id", "item_id", "item_kind", "order", "answered_at"):
+    for col in (
+        "study_id",
+        "participant_id",
+        "item_id",
+        "item_kind",
+        "order",
+        "answered_at",
+        "pair_id",
+    ):
         blank = out[col] == ""
         if blank.any():
             rows = list(df.index[blank][:10])
@@ -163,6 +193,7 @@ def validate_responses(df: pd.DataFrame, *, require_complete: bool = True) -> pd
     for col in ("group", "rating", "rating_raw", "rt_ms"):
         out[col] = _integers(df, col, allow_empty=False).astype(np.int64)
     out["position"] = _integers(df, "position", allow_empty=True)
+    out["session_position"] = _integers(df, "session_position", allow_empty=True)
 
     for col in ("rating", "rating_raw"):
         bad = (out[col] < RATING_MIN) | (out[col] > RATING_MAX)
@@ -175,15 +206,23 @@ def validate_responses(df: pd.DataFrame, *, require_complete: bool = True) -> pd
         raise SchemaError(
             f"column 'rt_ms' has negative values: {sorted(set(out.loc[out.rt_ms < 0, 'rt_ms']))}"
         )
-    _check_allowed(df, "group", out["group"], tuple(ORDER_OF_GROUP))
+    several = out["pair_id"].nunique() > 1
+    if several:  # design groups: odd numbers show original first, even optimized first
+        if (out["group"] < 1).any():
+            raise SchemaError(
+                f"column 'group' has values below 1: {sorted(set(out.loc[out.group < 1, 'group']))}"
+            )
+    else:
+        _check_allowed(df, "group", out["group"], tuple(ORDER_OF_GROUP))
     _check_allowed(df, "order", out["order"], ORDERS)
     _check_allowed(df, "item_kind", out["item_kind"], ITEM_KINDS)
-    wrong = out["order"] != out["group"].map(ORDER_OF_GROUP)
+    wrong = out["order"] != out["group"].map(order_of_group)
     if wrong.any():
         pairs = sorted({(int(g), str(o)) for g, o in out.loc[wrong, ["group", "order"]].to_numpy()})
         raise SchemaError(
             f"columns 'group' and 'order' disagree: {pairs}; expected group 1 = "
-            "'original_first', group 2 = 'optimized_first'"
+            "'original_first', group 2 = 'optimized_first' (several pairs: odd groups "
+            "original first, even groups optimized first)"
         )
     ts = pd.to_datetime(out["answered_at"], utc=True, errors="coerce", format="ISO8601")
     if ts.isna().any():
@@ -241,7 +280,7 @@ def validate_responses(df: pd.DataFrame, *, require_complete: bool = True) -> pd
             f"{first_wrong}; ratings and original_first comparisons keep rating_raw, "
             "optimized_first comparisons are recoded as 4 - rating_raw"
         )
-    for col in ("position", "cost_function", "stimulus_id"):
+    for col in ("position", "session_position", "cost_function", "stimulus_id"):
         filled = ~comp[col].isna() & (comp[col].astype(str) != "")
         if filled.any():
             raise SchemaError(
@@ -249,12 +288,13 @@ def validate_responses(df: pd.DataFrame, *, require_complete: bool = True) -> pd
                 f"{_show(comp.loc[filled, col])}"
             )
 
-    keys = ["participant_id", "item_id", "cost_function"]
+    keys = ["participant_id", "pair_id", "item_id", "cost_function"]
     dup = out.duplicated(keys, keep=False)
     if dup.any():
         ex = out.loc[dup, keys].iloc[0].to_dict()
         raise SchemaError(
-            f"{int(dup.sum())} duplicate answers (same participant, item and cost_function), "
+            f"{int(dup.sum())} duplicate answers (same participant, pair, item and "
+            "cost_function), "
             f"e.g. {ex}; expected one row per answered item"
         )
     kinds = out.groupby("item_id")["item_kind"].nunique()
@@ -271,12 +311,15 @@ def validate_responses(df: pd.DataFrame, *, require_complete: bool = True) -> pd
             f"order groups {list(ORDERS)}"
         )
     if require_complete and len(rating):
-        n_cf = rating.groupby(["participant_id", "item_id"])["cost_function"].nunique()
+        n_cf = rating.groupby(["participant_id", "pair_id", "item_id"])["cost_function"].nunique()
         one = n_cf[n_cf < 2]
         if len(one):
-            (pid, item) = one.index[0]
+            (pid, pair, item) = one.index[0]
             have = rating.loc[
-                (rating.participant_id == pid) & (rating.item_id == item), "cost_function"
+                (rating.participant_id == pid)
+                & (rating.pair_id == pair)
+                & (rating.item_id == item),
+                "cost_function",
             ].tolist()
             raise SchemaError(
                 f"{len(one)} participant/item pair(s) with only one rating, e.g. participant "

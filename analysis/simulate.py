@@ -112,6 +112,8 @@ def simulate_responses(
                         "group": group,
                         "order": order,
                         "position": position,
+                        "pair_id": "dance",
+                        "session_position": position,
                         "stimulus_id": f"dance-{cf}",
                         "cost_function": cf,
                         "item_id": item,
@@ -133,6 +135,8 @@ def simulate_responses(
                     "group": group,
                     "order": order,
                     "position": np.nan,
+                    "pair_id": "dance",
+                    "session_position": np.nan,
                     "stimulus_id": np.nan,
                     "cost_function": np.nan,
                     "item_id": item,
@@ -143,4 +147,114 @@ def simulate_responses(
                     "answered_at": t.isoformat().replace("+00:00", "Z"),
                 }
             )
+    return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def simulate_pair_study(
+    n_participants: int = 60,
+    *,
+    n_pairs: int = 3,
+    effect: float = 0.5,
+    order_effect: float = 0.0,
+    interaction: float = 0.0,
+    pair_sd: float = 0.4,
+    baseline: float = 2.0,
+    subject_sd: float = 0.6,
+    noise_sd: float = 0.7,
+    rating_items: Sequence[str] = RATING_ITEMS,
+    comparison_items: Sequence[str] = COMPARISON_ITEMS,
+    continuous: bool = False,
+    seed: int = 0,
+    study_id: str = "sim-pairs",
+) -> pd.DataFrame:
+    """Simulate a study with several pairs: every participant rates both versions of each.
+
+    Latent rating: ``baseline + u_s + v_p + effect·[optimized] + order_effect·[optimized_first]
+    + interaction·[optimized]·[optimized_first] + e`` with participant intercepts
+    ``u_s ~ N(0, subject_sd²)``, pair intercepts ``v_p ~ N(0, pair_sd²)``, ``e ~ N(0,
+    noise_sd²)``, rounded and clipped to 0..4 unless ``continuous`` (``noticeable`` uses
+    ``-effect``). Participant ``s`` is in group ``s mod (2 n_pairs) + 1``: odd groups see the
+    original version first; the pair order is rotated by ``s // 2``.
+
+    Returns
+    -------
+    DataFrame
+        The SPEC §6 columns with ``pair_id`` ``pair1`` ... and ``session_position``.
+    """
+    if n_pairs < 2:
+        raise AnalysisError(f"n_pairs must be at least 2, got {n_pairs}")
+    if n_participants < 4:
+        raise AnalysisError(f"n_participants must be at least 4, got {n_participants}")
+    rng = np.random.default_rng(seed)
+    start = datetime(2024, 1, 1, tzinfo=UTC)
+    pairs = [f"pair{k + 1}" for k in range(n_pairs)]
+    v = dict(zip(pairs, rng.normal(0.0, pair_sd, n_pairs), strict=True))
+    rows: list[dict[str, object]] = []
+    for s in range(n_participants):
+        group = s % (2 * n_pairs) + 1
+        order = ORDER_OF_GROUP[1 if group % 2 == 1 else 2]
+        pid = f"p{s + 1:03d}"
+        u = rng.normal(0.0, subject_sd)
+        shown = ("original", "optimized") if group % 2 == 1 else ("optimized", "original")
+        shift = (s // 2) % n_pairs
+        t = start + timedelta(minutes=10 * s)
+        for block, pair in enumerate(pairs[shift:] + pairs[:shift]):
+            for position, cf in enumerate(shown, start=1):
+                opt = 1.0 if cf == "optimized" else 0.0
+                late = 1.0 if order == "optimized_first" else 0.0
+                for item in rating_items:
+                    sign = -1.0 if item == "noticeable" else 1.0
+                    latent = (
+                        baseline
+                        + u
+                        + v[pair]
+                        + sign * effect * opt
+                        + order_effect * late
+                        + interaction * opt * late
+                        + rng.normal(0.0, noise_sd)
+                    )
+                    value: float | int = float(latent) if continuous else _likert(float(latent))
+                    t += timedelta(seconds=float(rng.uniform(2, 8)))
+                    rows.append(
+                        {
+                            "study_id": study_id,
+                            "participant_id": pid,
+                            "group": group,
+                            "order": order,
+                            "position": position,
+                            "pair_id": pair,
+                            "session_position": 2 * block + position,
+                            "stimulus_id": f"{pair}-{cf}",
+                            "cost_function": cf,
+                            "item_id": item,
+                            "item_kind": "rating",
+                            "rating": value,
+                            "rating_raw": value,
+                            "rt_ms": int(rng.integers(800, 6000)),
+                            "answered_at": t.isoformat().replace("+00:00", "Z"),
+                        }
+                    )
+            for item in comparison_items:
+                coded = _likert(2.0 + effect + float(rng.normal(0.0, noise_sd)))
+                raw = coded if order == "original_first" else 4 - coded
+                t += timedelta(seconds=float(rng.uniform(2, 8)))
+                rows.append(
+                    {
+                        "study_id": study_id,
+                        "participant_id": pid,
+                        "group": group,
+                        "order": order,
+                        "position": np.nan,
+                        "pair_id": pair,
+                        "session_position": np.nan,
+                        "stimulus_id": np.nan,
+                        "cost_function": np.nan,
+                        "item_id": item,
+                        "item_kind": "comparison",
+                        "rating": coded,
+                        "rating_raw": raw,
+                        "rt_ms": int(rng.integers(800, 6000)),
+                        "answered_at": t.isoformat().replace("+00:00", "Z"),
+                    }
+                )
     return pd.DataFrame(rows, columns=list(COLUMNS))

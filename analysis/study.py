@@ -31,6 +31,7 @@ from analysis.nonparametric import (
     sign_flip_test,
     wilcoxon_signed_rank,
 )
+from analysis.pairs import mixed_model, pair_ids, per_pair_anovas
 from analysis.power import sensitivity_table
 from analysis.schema import ORDERS, validate_responses
 
@@ -255,6 +256,15 @@ class StudyAnalysis:
     paper_check: pd.DataFrame
     excluded: tuple[str, ...] = ()
     wide: dict[str, pd.DataFrame] = field(default_factory=dict)
+    pairs: tuple[str, ...] = ()
+    """The stimulus pairs (one: the paper's design; several: the tables above are of each
+    participant's mean over the pairs, and the next three hold the several-pair analyses)."""
+    mixed_model: pd.DataFrame | None = None
+    """Several pairs: fixed effects of the mixed model (:func:`analysis.pairs.mixed_model`)."""
+    mixed_model_variance: pd.DataFrame | None = None
+    """Several pairs: its variance components and fit information."""
+    per_pair: pd.DataFrame | None = None
+    """Several pairs: each pair's mixed ANOVA, Holm over the pairs."""
 
     @property
     def n_participants(self) -> int:
@@ -286,6 +296,18 @@ class StudyAnalysis:
             "Holm-adjusted p-values over items (mixed ANOVA):",
             self.multiplicity.to_string(index=False, float_format=lambda x: f"{x:.4g}"),
         ]
+        if self.mixed_model is not None:
+            fixed = self.mixed_model[self.mixed_model.item_id == self.primary]
+            lines[2:2] = [
+                f"{len(self.pairs)} pairs ({', '.join(self.pairs)}); the tables below are of "
+                "each participant's mean over the pairs.",
+                "",
+                f"Linear mixed model of {self.primary!r} (rating ~ cost * order, random "
+                "intercepts for participant and pair; effects in rating points):",
+                fixed[["term", "estimate", "se", "z", "p", "ci_low", "ci_high"]].to_string(
+                    index=False, float_format=lambda x: f"{x:.4g}"
+                ),
+            ]
         return "\n".join(lines)
 
     def __str__(self) -> str:
@@ -396,6 +418,12 @@ def analyze(
         excluded = sorted(set(data["participant_id"]) - keep)
         # complete for the analysed items only: other items may still lack a rating
         data = validate_responses(data[data.participant_id.isin(keep)], require_complete=False)
+    pairs = pair_ids(data)
+    several: dict[str, pd.DataFrame] = {}
+    if len(pairs) > 1:
+        several["fixed"], several["variance"] = mixed_model(data, chosen)
+        several["per_pair"] = per_pair_anovas(data, chosen, ss_type=ss_type)
+        data = pair_means(data)
     per = data.groupby("order")["participant_id"].nunique()
     n_per_order = {o: int(per.get(o, 0)) for o in ORDERS}
     mixed = {i: mixed_anova(data, i, ss_type=ss_type) for i in chosen}
@@ -438,4 +466,20 @@ def analyze(
         paper_check=paper_f_check(),
         excluded=tuple(excluded),
         wide=wide,
+        pairs=tuple(pairs),
+        mixed_model=several.get("fixed"),
+        mixed_model_variance=several.get("variance"),
+        per_pair=several.get("per_pair"),
     )
+
+
+def pair_means(data: pd.DataFrame) -> pd.DataFrame:
+    """Each participant's mean rating over the pairs, per item and cost function (and per
+    comparison item): a validated table with one pair, ``pair_id`` ``"mean over pairs"``."""
+    keys = ["participant_id", "item_id", "item_kind", "cost_function"]
+    first = data.drop_duplicates(keys).set_index(keys)
+    means = data.groupby(keys, sort=False)[["rating", "rating_raw"]].mean()
+    out = first.drop(columns=["rating", "rating_raw"]).join(means).reset_index()
+    out["pair_id"] = "mean over pairs"
+    out["session_position"] = pd.array([pd.NA] * len(out), dtype="Int64")
+    return out[list(data.columns)]

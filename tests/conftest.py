@@ -197,15 +197,20 @@ class Bot:
         }
         return self.post_json("/api/responses", body, key=key or f"k-{step}-{self.token}"[:120])
 
+    def rate(self, step: str, default: Mapping[str, int]) -> dict[str, int]:  # noqa: ARG002
+        """The ratings given at questionnaire ``step`` (a subclass may vary them)."""
+        return dict(default)
+
     def advance_to(self, target: str, ratings: Mapping[str, int] | None = None) -> None:
         """Drive the session forward until ``target`` is the current step."""
         rating_values = dict(
             ratings or {"quality": 3, "natural": 2, "realistic": 4, "noticeable": 1}
         )
-        for _ in range(20):
+        for _ in range(80):
             step = self.current_step()
             if step == target:
                 return
+            kind = step.split("-", 1)[-1]  # "pair2-clip_1": clip_1 of the second pair
             if step == "consent":
                 resp = self.post_form("consent", {"agree": "yes"})
             elif step == "screening":
@@ -219,12 +224,12 @@ class Bot:
                 )
                 assert page
                 resp = self.post_form("instructions", {"page": page.group(1)})
-            elif step in ("example_walk", "example_bad", "clip_1", "clip_2"):
+            elif kind in ("example_walk", "example_bad", "clip_1", "clip_2"):
                 assert self.watch(step).status_code == 201
                 resp = self.post_form(step, {})
-            elif step in ("questionnaire_1", "questionnaire_2"):
-                resp = self.answer(step, rating_values)
-            elif step == "comparison":
+            elif kind in ("questionnaire_1", "questionnaire_2"):
+                resp = self.answer(step, self.rate(step, rating_values))
+            elif kind == "comparison":
                 resp = self.answer(step, {"looks_better": 3, "more_natural": 1})
             else:
                 raise AssertionError(f"cannot advance from {step} to {target}")
@@ -235,6 +240,12 @@ class Bot:
 @pytest.fixture
 def bot(client: TestClient) -> Callable[[], Bot]:
     return lambda: Bot(client)
+
+
+@pytest.fixture
+def bot_type() -> type[Bot]:
+    """The scripted participant's class, for tests that drive their own app or vary answers."""
+    return Bot
 
 
 def free_port() -> int:

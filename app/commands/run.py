@@ -11,8 +11,10 @@ from typing import Any
 from app.settings import Settings, get_settings
 from app.storage.db import make_engine, make_sessionmaker
 from app.storage.migrate import upgrade_database
+from app.study.motion_sources import StudySourceError
 from app.study.seeding import seed_study
 from app.study.study_file import StudyFileError, load_study
+from stimuli.errors import StimuliError
 
 logger = logging.getLogger(__name__)
 
@@ -78,6 +80,9 @@ def run(args: argparse.Namespace) -> int:
                 "transition-study run: the motion library cannot build the demo clips yet "
                 f"({exc}); seed later or run with --no-seed\n"
             )
+            return 2
+        except (StudySourceError, StimuliError) as exc:
+            sys.stderr.write(f"transition-study run: cannot make the study's clips: {exc}\n")
             return 2
         finally:
             engine.dispose()

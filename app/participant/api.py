@@ -15,7 +15,7 @@ from app.participant.participation import record_playback, visible_stimulus
 from app.participant.responses import save_responses
 from app.storage.models import Participant
 from app.study.catalog import get_study
-from app.study.flow import Step
+from app.study.flow import At
 
 router = APIRouter(prefix="/api", tags=["api"])
 KeyHeader = Annotated[str | None, Header(alias="Idempotency-Key")]
@@ -42,7 +42,8 @@ def read_clip(
     Clip ids are random and a clip never changes, so the browser may cache it: the first clip
     page preloads every clip of the session and later pages read them from the HTTP cache.
     """
-    stimulus = visible_stimulus(session, participant, clip_id)
+    _, config = get_study(session, participant.study_id)
+    stimulus = visible_stimulus(session, participant, config, clip_id)
     path = settings.stimuli_dir / participant.study_id / stimulus.file_name
     session.commit()
     try:
@@ -77,8 +78,8 @@ def submit_responses(
     _, config = get_study(session, participant.study_id)
     study_id = participant.study_id
 
-    def next_url(step: Step) -> str:
-        return str(request.url_for("show_step", study_id=study_id, step_name=step.value).path)
+    def next_url(at: At) -> str:
+        return str(request.url_for("show_step", study_id=study_id, step_name=at.key).path)
 
     status, out = save_responses(
         session,

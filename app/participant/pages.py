@@ -18,7 +18,7 @@ from app.participant.deps import CurrentParticipant, SessionDep, SettingsDep, ra
 from app.participant.idempotency import checked_key
 from app.participant.participation import (
     complete_playbacks,
-    current_step,
+    current_at,
     enrol,
     recruitment_from_query,
     require_study,
@@ -34,7 +34,7 @@ from app.participant.responses import items_for, save_responses
 from app.security import TOKEN_COOKIE, make_token, read_token
 from app.storage.models import Participant
 from app.study.catalog import get_study
-from app.study.flow import CLIP_STEPS, FLOW, QUESTION_STEPS, Step, parse_step
+from app.study.flow import CLIP_STEPS, QUESTION_STEPS, At, Step, flow_places, parse_at
 from app.study.study_file import StudyConfig
 
 router = APIRouter(tags=["participant"])
@@ -51,8 +51,8 @@ async def form_fields(request: Request) -> dict[str, str]:
 FormDep = Annotated[dict[str, str], Depends(form_fields)]
 
 
-def _step_url(request: Request, study_id: str, step: Step) -> str:
-    return str(request.url_for("show_step", study_id=study_id, step_name=step.value).path)
+def _step_url(request: Request, study_id: str, at: At) -> str:
+    return str(request.url_for("show_step", study_id=study_id, step_name=at.key).path)
 
 
 def _see_other(url: str) -> RedirectResponse:
@@ -96,7 +96,7 @@ def start_study(
         rng=_rng,
     )
     participant = enrolment.participant
-    response = _see_other(_step_url(request, study_id, current_step(participant)))
+    response = _see_other(_step_url(request, study_id, current_at(participant)))
     if enrolment.nonce is not None:
         response.set_cookie(
             TOKEN_COOKIE,
@@ -110,11 +110,11 @@ def start_study(
     return response
 
 
-def _known_step(step_name: str) -> Step:
-    step = parse_step(step_name)
-    if step is None:
+def _known_step(step_name: str) -> At:
+    at = parse_at(step_name)
+    if at is None:
         raise NotFoundError(f"there is no step called {step_name!r}", slug="unknown-step")
-    return step
+    return at
 
 
 @router.get("/s/{study_id}/{step_name}", response_class=HTMLResponse)
@@ -126,16 +126,16 @@ def show_step(
     session: SessionDep,
 ) -> Response:
     """The page of the participant's current step (other steps redirect to it)."""
-    step = _known_step(step_name)
+    at = _known_step(step_name)
     require_study(participant, study_id)
     _, config = get_study(session, study_id)
-    current = current_step(participant)
-    if step is not current:
+    current = current_at(participant)
+    if at != current:
         session.commit()
         return _see_other(_step_url(request, study_id, current))
     context = _context(session, participant, config, current)
     touch(session, participant)
-    return _render(request, f"participant/{_template(current)}.html", config, **context)
+    return _render(request, f"participant/{_template(current.step)}.html", config, **context)
 
 
 def _template(step: Step) -> str:
@@ -147,39 +147,53 @@ def _template(step: Step) -> str:
 
 
 def _context(
-    session: Session, participant: Participant, config: StudyConfig, step: Step
+    session: Session, participant: Participant, config: StudyConfig, at: At
 ) -> dict[str, Any]:
-    visible = [s for s in FLOW if s is not Step.done]
-    progress = (visible.index(step) + 1, len(visible)) if step in visible else None
-    context: dict[str, Any] = {"step": step, "participant": participant, "progress": progress}
+    step, n_pairs = at.step, len(config.pair_ids)
+    visible = [p for p in flow_places(n_pairs) if p.step is not Step.done]
+    progress = (visible.index(at) + 1, len(visible)) if at in visible else None
+    context: dict[str, Any] = {
+        "step": step,
+        "step_key": at.key,
+        "participant": participant,
+        "progress": progress,
+    }
     if step is Step.instructions:
         page = min(participant.instruction_page, len(config.instructions) - 1)
         context.update(page=page, page_content=config.instructions[page])
     elif step in CLIP_STEPS:
-        stimulus = stimulus_for_step(session, participant, step)
+        stimulus = stimulus_for_step(session, participant, config, at)
         if step is Step.example_walk or step is Step.example_bad:
             example = config.example_walk if step is Step.example_walk else config.example_bad
             heading, paragraphs = example.title, example.paragraphs
         else:
             n = 1 if step is Step.clip_1 else 2
-            heading, paragraphs = f"Animation {n} of 2", config.sequence_intro
-        watched = complete_playbacks(session, participant, step) > 0
+            heading = f"Animation {n} of 2"
+            if n_pairs > 1:
+                heading = f"Animation {2 * at.block + n} of {2 * n_pairs}"
+            paragraphs = config.sequence_intro
+        watched = complete_playbacks(session, participant, at) > 0
         context.update(
             heading=heading,
             paragraphs=paragraphs,
             clip_id=stimulus.id,
             watched=watched,
-            preload_urls=[f"/api/clips/{c}" for c in session_clip_ids(session, participant)],
+            preload_urls=[
+                f"/api/clips/{c}" for c in session_clip_ids(session, participant, config)
+            ],
         )
     elif step in QUESTION_STEPS:
+        n = 1 if step is Step.questionnaire_1 else 2
+        if step is Step.comparison:
+            heading = "Comparing the two animations"
+            if n_pairs > 1:
+                heading = f"Comparing animations {2 * at.block + 1} and {2 * at.block + 2}"
+        else:
+            heading = f"About animation {n if n_pairs == 1 else 2 * at.block + n}"
         context.update(
             items=items_for(config, step),
             idempotency_key=secrets.token_urlsafe(18),
-            heading=(
-                "Comparing the two animations"
-                if step is Step.comparison
-                else f"About animation {1 if step is Step.questionnaire_1 else 2}"
-            ),
+            heading=heading,
         )
     return context
 
@@ -197,14 +211,15 @@ def submit_step(
     session: SessionDep,
 ) -> Response:
     """Submit the current step's form, then redirect to the following step."""
-    step = _known_step(step_name)
+    at = _known_step(step_name)
+    step = at.step
     require_study(participant, study_id)
     _, config = get_study(session, study_id)
     request.app.state.contacts[config.id] = config.contact
-    if step is not current_step(participant):
+    if at != current_at(participant):
         # double submit, back button or a second tab: nothing changes
         session.commit()
-        return _see_other(_step_url(request, study_id, current_step(participant)))
+        return _see_other(_step_url(request, study_id, current_at(participant)))
     if step is Step.consent:
         submit_consent(session, participant, agreed=form.get("agree") == "yes")
     elif step is Step.screening:
@@ -221,14 +236,14 @@ def submit_step(
             session,
             participant,
             config,
-            step_name=step.value,
+            step_name=at.key,
             answers=answers,
             key=key,
             next_url_for=lambda s: _step_url(request, study_id, s),
         )
     else:
         session.commit()
-    return _see_other(_step_url(request, study_id, current_step(participant)))
+    return _see_other(_step_url(request, study_id, current_at(participant)))
 
 
 def _whole_number(value: str | None) -> int | None:

@@ -30,7 +30,18 @@ from app.security import (
 from app.settings import Settings
 from app.storage.models import Participant, Playback, ScreeningAnswer, Stimulus, utcnow
 from app.study.catalog import stimulus_by_name
-from app.study.flow import CLIP_STEPS, Step, clip_name, has_reached, next_step
+from app.study.flow import (
+    CLIP_STEPS,
+    FLOW,
+    PAIR_STEPS,
+    At,
+    Step,
+    clip_places,
+    cost_function_at,
+    next_at,
+    parse_at,
+)
+from app.study.stimulus_set import clip_name
 from app.study.study_file import StudyConfig
 
 _LABEL_RE = re.compile(r"^[A-Za-z0-9_.@:-]{1,128}$")
@@ -260,24 +271,33 @@ def session_expired(config: StudyConfig) -> ConflictError:
     )
 
 
+def current_at(participant: Participant) -> At:
+    """Where ``participant`` is in the flow (step and pair block)."""
+    at = parse_at(participant.step)
+    if at is None:
+        raise ValueError(f"participant {participant.id!r} has an unknown step {participant.step!r}")
+    return at
+
+
 def current_step(participant: Participant) -> Step:
-    return Step(participant.step)
+    """The step ``participant`` is at (in whichever pair block)."""
+    return current_at(participant).step
 
 
-def _enter(participant: Participant, step: Step, now: datetime) -> None:
-    participant.step = step.value
+def _enter(participant: Participant, at: At, now: datetime) -> None:
+    participant.step = at.key
     participant.step_entered_at = now
     participant.last_seen_at = now
-    if step is Step.done and participant.status != "excluded":
+    if at.step is Step.done and participant.status != "excluded":
         participant.status = "completed"
         participant.completed_at = now
 
 
-def advance(participant: Participant, *, now: datetime) -> Step:
-    """Move ``participant`` to the step after its current one."""
-    step = next_step(current_step(participant))
-    _enter(participant, step, now)
-    return step
+def advance(participant: Participant, *, now: datetime, n_blocks: int = 1) -> At:
+    """Move ``participant`` to the place after its current one (``n_blocks`` pairs)."""
+    at = next_at(current_at(participant), n_blocks=n_blocks)
+    _enter(participant, at, now)
+    return at
 
 
 def touch(session: Session, participant: Participant) -> None:
@@ -328,7 +348,7 @@ def submit_screening(
         participant.status = "excluded"
         participant.excluded_at = now
         participant.exclusion_reason = "screening: " + ", ".join(reasons)
-        _enter(participant, next_step(Step.screening, excluded=True), now)
+        _enter(participant, next_at(At(Step.screening), excluded=True), now)
     else:
         advance(participant, now=now)
     session.commit()
@@ -350,53 +370,79 @@ def submit_instructions(
     session.commit()
 
 
-def stimulus_for_step(session: Session, participant: Participant, step: Step) -> Stimulus:
-    """The clip a participant watches at clip step ``step``."""
-    return stimulus_by_name(session, participant.study_id, clip_name(step, participant.order))
+def pair_at(config: StudyConfig, participant: Participant, block: int) -> str:
+    """The id of the pair ``participant``'s group shows in block ``block``."""
+    return config.group(participant.group).pair_order[block]
 
 
-def step_of_stimulus(participant: Participant, stimulus: Stimulus) -> Step:
-    """The clip step at which ``participant`` is shown ``stimulus``."""
-    for step in (Step.example_walk, Step.example_bad, Step.clip_1, Step.clip_2):
-        if clip_name(step, participant.order) == stimulus.name:
-            return step
+def clip_name_at(config: StudyConfig, participant: Participant, at: At) -> str:
+    """The stimulus name shown at clip place ``at`` to ``participant``."""
+    if at.step is Step.example_walk or at.step is Step.example_bad:
+        return at.step.value
+    cost = cost_function_at(at.step, participant.order)
+    return clip_name(config, pair_at(config, participant, at.block), cost)
+
+
+def stimulus_for_step(
+    session: Session, participant: Participant, config: StudyConfig, at: At
+) -> Stimulus:
+    """The clip a participant watches at clip place ``at``."""
+    return stimulus_by_name(session, participant.study_id, clip_name_at(config, participant, at))
+
+
+def session_clip_places(config: StudyConfig) -> list[At]:
+    """The clip places of a session, in the order they are shown."""
+    return clip_places(len(config.pair_ids))
+
+
+def step_of_stimulus(participant: Participant, config: StudyConfig, stimulus: Stimulus) -> At:
+    """The clip place at which ``participant`` is shown ``stimulus``."""
+    for at in session_clip_places(config):
+        if clip_name_at(config, participant, at) == stimulus.name:
+            return at
     raise NotFoundError(f"clip {stimulus.id!r} is not part of this session", slug="unknown-clip")
 
 
 # Clips become readable at the first clip step, so the player can preload every clip of the
 # session before the first one starts (they hold no information on where the cut is).
 PRELOAD_FROM: Step = Step.example_walk
-SESSION_CLIP_STEPS: tuple[Step, ...] = (
-    Step.example_walk,
-    Step.example_bad,
-    Step.clip_1,
-    Step.clip_2,
-)
 
 
-def visible_stimulus(session: Session, participant: Participant, clip_id: str) -> Stimulus:
+def _reached_preload(participant: Participant) -> bool:
+    at = current_at(participant)
+    if at.step is Step.excluded:
+        return False
+    return at.step in PAIR_STEPS or FLOW.index(at.step) >= FLOW.index(PRELOAD_FROM)
+
+
+def visible_stimulus(
+    session: Session, participant: Participant, config: StudyConfig, clip_id: str
+) -> Stimulus:
     """The clip ``clip_id`` if it belongs to this session and the first clip step is reached."""
     stimulus = session.get(Stimulus, clip_id)
     missing = NotFoundError(f"there is no clip {clip_id!r} for this session", slug="unknown-clip")
     if stimulus is None or stimulus.study_id != participant.study_id:
         raise missing
-    step_of_stimulus(participant, stimulus)  # part of this participant's flow, or 404
-    if not has_reached(current_step(participant), PRELOAD_FROM):
+    step_of_stimulus(participant, config, stimulus)  # part of this participant's flow, or 404
+    if not _reached_preload(participant):
         raise missing
     return stimulus
 
 
-def session_clip_ids(session: Session, participant: Participant) -> list[str]:
+def session_clip_ids(session: Session, participant: Participant, config: StudyConfig) -> list[str]:
     """The ids of the clips this participant will see, in the order they are shown."""
-    return [stimulus_for_step(session, participant, step).id for step in SESSION_CLIP_STEPS]
+    return [
+        stimulus_for_step(session, participant, config, at).id for at in session_clip_places(config)
+    ]
 
 
-def complete_playbacks(session: Session, participant: Participant, step: Step) -> int:
+def complete_playbacks(session: Session, participant: Participant, at: At) -> int:
+    """Complete playthroughs recorded at place ``at``."""
     return len(
         session.scalars(
             select(Playback.id).where(
                 Playback.participant_id == participant.id,
-                Playback.step == step.value,
+                Playback.step == at.key,
                 Playback.complete.is_(True),
             )
         ).all()
@@ -405,8 +451,7 @@ def complete_playbacks(session: Session, participant: Participant, step: Step) -
 
 def submit_clip(session: Session, participant: Participant) -> None:
     """Leave a clip step; allowed only after one complete playthrough was recorded."""
-    step = current_step(participant)
-    if complete_playbacks(session, participant, step) == 0:
+    if complete_playbacks(session, participant, current_at(participant)) == 0:
         raise ConflictError(
             "please watch the whole animation once before continuing", slug="clip-not-watched"
         )
@@ -432,11 +477,11 @@ def record_playback(
         earlier = replay(session, participant.id, PLAYBACK_ENDPOINT, key, digest)
         if earlier is not None:
             return earlier.status_code, earlier.body
-    step = current_step(participant)
-    stimulus = visible_stimulus(session, participant, body.clip_id)
-    if step not in CLIP_STEPS or step_of_stimulus(participant, stimulus) is not step:
+    at = current_at(participant)
+    stimulus = visible_stimulus(session, participant, config, body.clip_id)
+    if at.step not in CLIP_STEPS or step_of_stimulus(participant, config, stimulus) != at:
         raise ConflictError(
-            f"clip {body.clip_id!r} is not the clip of the current step ({step.value})",
+            f"clip {body.clip_id!r} is not the clip of the current step ({at.key})",
             slug="wrong-step",
         )
     if body.ended_at < body.started_at:
@@ -450,7 +495,7 @@ def record_playback(
                 }
             ],
         )
-    already = complete_playbacks(session, participant, step)
+    already = complete_playbacks(session, participant, at)
     if already and not config.replays_allowed:
         raise ConflictError("this study does not allow replays", slug="replays-not-allowed")
     complete = (
@@ -459,7 +504,7 @@ def record_playback(
     playback = Playback(
         participant_id=participant.id,
         stimulus_id=stimulus.id,
-        step=step.value,
+        step=at.key,
         frames_drawn=body.frames_drawn,
         frames_dropped=body.frames_dropped,
         complete=complete,

@@ -10,10 +10,10 @@ from sqlalchemy.orm import Session
 from app.errors import ConflictError, InvalidResponseError, NotFoundError
 from app.participant.api_models import AnswerIn
 from app.participant.idempotency import remember, replay, request_digest
-from app.participant.participation import advance, current_step, stimulus_for_step
+from app.participant.participation import advance, current_at, stimulus_for_step
 from app.participant.target import close_when_target_reached
 from app.storage.models import Participant, Response, utcnow
-from app.study.flow import POSITION, QUESTION_STEPS, Step, parse_step
+from app.study.flow import POSITION, QUESTION_STEPS, At, Step, parse_at
 from app.study.study_file import Item, StudyConfig
 
 RESPONSES_ENDPOINT = "responses"
@@ -55,9 +55,10 @@ def save_responses(
     Returns ``(status, body)``: 201 for the first request, the original status and body for a
     retry with the same ``key``. Raises without writing anything when any answer is invalid.
     """
-    step = parse_step(step_name)
-    if step is None or step not in QUESTION_STEPS:
+    at = parse_at(step_name)
+    if at is None or at.step not in QUESTION_STEPS:
         raise NotFoundError(f"{step_name!r} is not a questionnaire step", slug="unknown-step")
+    step = at.step
     payload: dict[str, Any] = {
         "step": step_name,
         "answers": [(a.item_id, a.rating_raw) for a in answers],
@@ -66,7 +67,7 @@ def save_responses(
     earlier = replay(session, participant.id, RESPONSES_ENDPOINT, key, digest)
     if earlier is not None:
         return earlier.status_code, earlier.body
-    if current_step(participant) is not step:
+    if current_at(participant) != at:
         raise ConflictError(
             f"the questionnaire {step_name!r} is not the current step "
             f"({participant.step}); its answers cannot be changed now",
@@ -97,7 +98,7 @@ def save_responses(
     stimulus_id = None
     if position is not None:
         clip_step = Step.clip_1 if position == 1 else Step.clip_2
-        stimulus_id = stimulus_for_step(session, participant, clip_step).id
+        stimulus_id = stimulus_for_step(session, participant, config, At(clip_step, at.block)).id
     shown_ms = max(0, int((now - participant.step_entered_at).total_seconds() * 1000))
     stored = []
     for answer in answers:
@@ -105,7 +106,7 @@ def save_responses(
         session.add(
             Response(
                 participant_id=participant.id,
-                step=step.value,
+                step=at.key,
                 item_id=item.id,
                 item_kind=item.kind,
                 position=position,
@@ -120,12 +121,12 @@ def save_responses(
         stored.append(
             {"item_id": item.id, "rating_raw": answer.rating_raw, "answered_at": _iso(now)}
         )
-    following = advance(participant, now=now)
-    if following is Step.done and not participant.pilot:
+    following = advance(participant, now=now, n_blocks=len(config.pair_ids))
+    if following.step is Step.done and not participant.pilot:
         close_when_target_reached(session, participant.study_id, config)
     body = {
-        "step": step.value,
-        "next_step": following.value,
+        "step": at.key,
+        "next_step": following.key,
         "next_url": next_url_for(following),
         "answers": stored,
     }

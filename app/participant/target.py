@@ -24,7 +24,7 @@ SYSTEM_ACTOR = "system"
 
 def group_numbers(config: StudyConfig) -> list[int]:
     """The numbers of the study's order groups."""
-    return sorted(g.number for g in config.groups)
+    return sorted(g.number for g in config.design())
 
 
 def checked_target(value: int | None, config: StudyConfig) -> int | None:

@@ -24,7 +24,7 @@ from app.storage.models import (
     utcnow,
 )
 from app.study.catalog import get_study
-from app.study.flow import Step
+from app.study.flow import At, clip_places, parse_at
 from app.study.study_file import StudyConfig
 
 Format = Literal["csv", "json"]
@@ -43,13 +43,26 @@ RESPONSE_COLUMNS: tuple[Column, ...] = (
     Column(
         "participant_id", "str", "", "pseudonymous id made by the server (never the recruiter's id)"
     ),
-    Column("group", "int", "1, 2", "order group"),
+    Column(
+        "group",
+        "int",
+        "1, 2 (several pairs: 1 .. number of design groups)",
+        "order group (a cell of the design; see the codebook's design)",
+    ),
     Column("order", "str", "original_first, optimized_first", "what the group saw first"),
     Column(
         "position",
         "int or empty",
         "1, 2, empty",
-        "which sequence the item was asked after; empty for comparison items",
+        "which sequence of its pair the item was asked after; empty for comparison items",
+    ),
+    Column("pair_id", "str", "", "the stimulus pair (motion) the item is about"),
+    Column(
+        "session_position",
+        "int or empty",
+        "1 .. 2 x number of pairs, empty",
+        "the rated clip's position among the session's rated clips (examples not counted); "
+        "empty for comparison items",
     ),
     Column(
         "stimulus_id",
@@ -130,7 +143,10 @@ _PARTICIPANT_FIXED: tuple[Column, ...] = (
     ),
 )
 
-_PLAYBACK_STEPS = (Step.example_walk, Step.example_bad, Step.clip_1, Step.clip_2)
+
+def _playback_places(config: StudyConfig) -> list[tuple[str, At]]:
+    """``(column prefix, place)`` per clip place: ``clip_1``, ..., ``pair2_clip_1``, ..."""
+    return [(at.key.replace("-", "_"), at) for at in clip_places(len(config.pair_ids))]
 
 
 def participant_columns(config: StudyConfig) -> tuple[Column, ...]:
@@ -141,20 +157,20 @@ def participant_columns(config: StudyConfig) -> tuple[Column, ...]:
     )
     playback = tuple(
         col
-        for step in _PLAYBACK_STEPS
+        for name, _ in _playback_places(config)
         for col in (
-            Column(f"{step.value}_plays", "int", ">= 0", f"playthroughs recorded at {step.value}"),
+            Column(f"{name}_plays", "int", ">= 0", f"playthroughs recorded at {name}"),
             Column(
-                f"{step.value}_frames_drawn",
+                f"{name}_frames_drawn",
                 "int or empty",
                 ">= 0",
-                f"frames drawn in the first complete playthrough at {step.value}",
+                f"frames drawn in the first complete playthrough at {name}",
             ),
             Column(
-                f"{step.value}_frames_dropped",
+                f"{name}_frames_dropped",
                 "int or empty",
                 ">= 0",
-                f"frames dropped in the first complete playthrough at {step.value}",
+                f"frames dropped in the first complete playthrough at {name}",
             ),
         )
     )
@@ -178,6 +194,8 @@ def response_rows(
     """One row per answered item, columns exactly :data:`RESPONSE_COLUMNS` (pilot sessions
     and excluded participants' answers left out unless asked for; the ``participants``
     table still lists the excluded, with their status and reason)."""
+    _, config = get_study(session, study_id)
+    orders = {g.number: g.pair_order for g in config.design()}
     stimuli = {
         s.id: s for s in session.scalars(select(Stimulus).where(Stimulus.study_id == study_id))
     }
@@ -192,6 +210,9 @@ def response_rows(
     out = []
     for response, participant in rows:
         stim = stimuli.get(response.stimulus_id) if response.stimulus_id else None
+        at = parse_at(response.step)
+        block = at.block if at is not None else 0
+        pair_order = orders.get(participant.group, ())
         out.append(
             {
                 "study_id": study_id,
@@ -199,6 +220,10 @@ def response_rows(
                 "group": participant.group,
                 "order": participant.order,
                 "position": response.position,
+                "pair_id": pair_order[block] if block < len(pair_order) else None,
+                "session_position": (
+                    None if response.position is None else 2 * block + response.position
+                ),
                 "stimulus_id": stim.label if stim else None,
                 "cost_function": stim.cost_function if stim else None,
                 "item_id": response.item_id,
@@ -274,14 +299,60 @@ def participant_rows(
         }
         for q in config.screening:
             row[f"screening_{q.id}"] = screening.get(p.id, {}).get(q.id)
-        for step in _PLAYBACK_STEPS:
-            at_step = [pb for pb in pbs if pb.step == step.value]
+        for name, place in _playback_places(config):
+            at_step = [pb for pb in pbs if pb.step == place.key]
             first = next((pb for pb in at_step if pb.complete), None)
-            row[f"{step.value}_plays"] = len(at_step)
-            row[f"{step.value}_frames_drawn"] = first.frames_drawn if first else None
-            row[f"{step.value}_frames_dropped"] = first.frames_dropped if first else None
+            row[f"{name}_plays"] = len(at_step)
+            row[f"{name}_frames_drawn"] = first.frames_drawn if first else None
+            row[f"{name}_frames_dropped"] = first.frames_dropped if first else None
         rows.append(row)
     return rows
+
+
+def _sources(manifest: dict[str, Any]) -> list[dict[str, Any]]:
+    """The BVH files (with SHA-256) the study's clips were cut from."""
+    records = manifest.get("motions") or {}
+    found = [
+        {"file": r.get("file"), "sha256": r.get("sha256"), "motion": name}
+        for name, r in records.items()
+        if isinstance(r, dict) and r.get("sha256")
+    ]
+    for entry in manifest.get("clips") or []:  # a stimulus set's own record of its sources
+        for side in ("source_a", "source_b"):
+            src = entry.get(side) or {}
+            if src.get("sha256") and not any(f["sha256"] == src["sha256"] for f in found):
+                found.append(
+                    {"file": src.get("file"), "sha256": src["sha256"], "motion": src.get("name")}
+                )
+    return found
+
+
+def design_description(config: StudyConfig, manifest: dict[str, Any]) -> dict[str, Any]:
+    """The design in words and as data: pairs, groups (version order x pair order), sources."""
+    groups = config.design()
+    n = len(config.pair_ids)
+    if n == 1:
+        text = (
+            "One stimulus pair; two order groups (between subjects): group 1 sees the "
+            "original-weights clip first, group 2 the optimized-weights clip first."
+        )
+    else:
+        text = (
+            f"{n} stimulus pairs; every participant sees both versions of every pair. Pair "
+            "order follows a row of a balanced Latin square (Williams design), crossed with "
+            f"the two version orders (the same for all pairs of a session): {len(groups)} "
+            "groups, filled by balanced random assignment. session_position counts the rated "
+            "clips of a session (examples not counted)."
+        )
+    return {
+        "description": text,
+        "pairs": config.pair_ids,
+        "groups": [
+            {"group": g.number, "order": g.order, "pair_order": list(g.pair_order)} for g in groups
+        ],
+        "stimulus_set": manifest.get("stimulus_set"),
+        "sources": _sources(manifest),
+    }
 
 
 def codebook(study: Study, config: StudyConfig) -> dict[str, Any]:
@@ -302,6 +373,7 @@ def codebook(study: Study, config: StudyConfig) -> dict[str, Any]:
             "definition": study.config,
             "stimuli_manifest": study.manifest,
         },
+        "design": design_description(config, study.manifest or {}),
         "items": [item.model_dump() for item in config.items],
         "tables": {
             "responses": table(RESPONSE_COLUMNS),
@@ -327,6 +399,26 @@ def codebook_markdown(book: dict[str, Any]) -> str:
         f"(sha256 of the validated definition `{study['config_sha256']}`).",
         "",
     ]
+    design = book.get("design") or {}
+    if design:
+        lines += ["## Design", "", design["description"], ""]
+        lines += ["| group | order | pair order |", "|---|---|---|"]
+        lines += [
+            f"| {g['group']} | {g['order']} | {', '.join(g['pair_order'])} |"
+            for g in design["groups"]
+        ]
+        lines.append("")
+        if design["sources"]:
+            lines += ["Source files:", ""]
+            lines += [f"- `{f['file']}` (sha256 `{f['sha256']}`)" for f in design["sources"]]
+            lines.append("")
+        if design.get("stimulus_set"):
+            record = design["stimulus_set"]
+            lines += [
+                f"Stimulus set: `{record['manifest']}` (sha256 `{record['manifest_sha256']}`), "
+                f"clips shown: {', '.join(sorted(record['clips_shown']))}.",
+                "",
+            ]
     for name, columns in book["tables"].items():
         lines += [f"## `{name}`", "", "| column | type | allowed | meaning |", "|---|---|---|---|"]
         lines += [

@@ -1,7 +1,16 @@
-"""The participant flow as data: the ordered steps and what follows each one."""
+"""The participant flow as data: the ordered steps and what follows each one.
+
+A study with several stimulus pairs repeats the pair's steps (clip 1, questionnaire 1,
+clip 2, questionnaire 2, comparison) once per pair, in the group's pair order. A place in
+the flow is an :class:`At`: the step and the block (0-based pair position in the session).
+Its :attr:`At.key` is what the database stores and the URL shows: the step's name in the
+first block (so a single-pair study is exactly as before), ``pair2-clip_1`` etc. after.
+"""
 
 from __future__ import annotations
 
+import re
+from dataclasses import dataclass
 from enum import StrEnum
 
 
@@ -79,10 +88,72 @@ def parse_step(value: str) -> Step | None:
         return None
 
 
+PAIR_STEPS: tuple[Step, ...] = (
+    Step.clip_1,
+    Step.questionnaire_1,
+    Step.clip_2,
+    Step.questionnaire_2,
+    Step.comparison,
+)
+_KEY_RE = re.compile(r"^pair(?P<n>[2-8])-(?P<step>[a-z_0-9]+)$")  # pairs 2 .. 8 (MAX_PAIRS)
+
+
+@dataclass(frozen=True, slots=True)
+class At:
+    """A place in the flow: ``step`` in block ``block`` (0-based pair position)."""
+
+    step: Step
+    block: int = 0
+
+    @property
+    def key(self) -> str:
+        """Stored in ``participants.step``, ``responses.step``, ``playbacks.step``; the URL."""
+        return self.step.value if self.block == 0 else f"pair{self.block + 1}-{self.step.value}"
+
+
+def parse_at(value: str) -> At | None:
+    """The place ``value`` (an :attr:`At.key`) names, or ``None``."""
+    match = _KEY_RE.match(value)
+    if match is None:
+        step = parse_step(value)
+        return None if step is None else At(step)
+    step = parse_step(match.group("step"))
+    if step is None or step not in PAIR_STEPS:
+        return None
+    return At(step, int(match.group("n")) - 1)
+
+
+def next_at(at: At, *, n_blocks: int = 1, excluded: bool = False) -> At:
+    """The place after ``at`` in a flow of ``n_blocks`` pairs."""
+    if at.step is Step.comparison and at.block + 1 < n_blocks:
+        return At(Step.clip_1, at.block + 1)
+    step = next_step(at.step, excluded=excluded)
+    return At(step, at.block if step in PAIR_STEPS else 0)
+
+
+def flow_places(n_blocks: int) -> list[At]:
+    """Every place of the flow in order (without ``excluded``)."""
+    before = [At(s) for s in FLOW[: FLOW.index(Step.clip_1)]]
+    pairs = [At(s, b) for b in range(n_blocks) for s in PAIR_STEPS]
+    return [*before, *pairs, At(Step.done)]
+
+
+def clip_places(n_blocks: int) -> list[At]:
+    """The clip places of a session, in the order they are shown (examples first)."""
+    places = [At(Step.example_walk), At(Step.example_bad)]
+    return places + [At(s, b) for b in range(n_blocks) for s in (Step.clip_1, Step.clip_2)]
+
+
 def clip_name(step: Step, order: str) -> str:
-    """The stimulus name shown at a clip step for a presentation order."""
+    """The stimulus name shown at a clip step for a presentation order (a single pair;
+    several pairs prefix ``<pair_id>.``, see :func:`app.study.stimulus_set.clip_name`)."""
     if step is Step.example_walk or step is Step.example_bad:
         return step.value
+    return cost_function_at(step, order)
+
+
+def cost_function_at(step: Step, order: str) -> str:
+    """``original`` or ``optimized``: the version a pair's clip step shows for ``order``."""
     first, second = (
         ("original", "optimized") if order == "original_first" else ("optimized", "original")
     )

@@ -42,6 +42,7 @@ class BrowserParticipant:
 
     page: Page
     base_url: str
+    study: str = STUDY
     clips_seen: dict[str, str] = field(default_factory=dict)
     playbacks: dict[str, dict[str, Any]] = field(default_factory=dict)
 
@@ -52,7 +53,7 @@ class BrowserParticipant:
 
     def start(self, label: str | None = None) -> None:
         query = f"?participant={label}" if label else ""
-        self.page.goto(f"{self.base_url}/s/{STUDY}/start{query}")
+        self.page.goto(f"{self.base_url}/s/{self.study}/start{query}")
 
     def _submit(self, selector: str = "button[type=submit]") -> None:
         before = self.page.url
@@ -181,7 +182,9 @@ def participant_rows(settings: Settings) -> list[dict[str, Any]]:
         engine.dispose()
 
 
-def export_csv(settings: Settings, out_dir: Path) -> dict[str, list[dict[str, str]]]:
+def export_csv(
+    settings: Settings, out_dir: Path, study: str = STUDY
+) -> dict[str, list[dict[str, str]]]:
     """Run ``transition-study export --format csv`` on the study's database; the tables."""
     env = {
         **os.environ,
@@ -200,7 +203,7 @@ def export_csv(settings: Settings, out_dir: Path) -> dict[str, list[dict[str, st
             "csv",
             str(out_dir),
             "--study",
-            STUDY,
+            study,
         ],
         cwd=ROOT,
         env=env,
