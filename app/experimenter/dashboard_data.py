@@ -33,8 +33,10 @@ from app.storage.models import (
 from app.study.catalog import get_study
 from app.study.export import reported_status
 from app.study.flow import Step
+from app.study.motion_sources import StudySourceError
 from app.study.seeding import Builder, seed_study
 from app.study.study_file import StudyConfig, StudyFileError, parse_study
+from stimuli.errors import StimuliError
 
 STATUSES: tuple[str, ...] = ("started", "in_progress", "completed", "abandoned", "excluded")
 
@@ -366,7 +368,7 @@ def create_study(
             f"{filename}: not valid TOML: {exc}", slug="bad-study-file"
         ) from exc
     try:
-        config = parse_study(data, source=filename)
+        config = parse_study(data, source=filename, text=text)
     except StudyFileError as exc:
         raise InvalidResponseError(str(exc), slug="bad-study-file") from exc
     if session.get(Study, config.id) is not None:
@@ -375,7 +377,14 @@ def create_study(
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / f"{config.id}.toml"
     path.write_text(text, encoding="utf-8")
-    study, _ = seed_study(session, settings, config, source_path=Path(path), builder=builder)
+    try:  # relative paths in the file (BVH, weights, a stimulus set) resolve against `path`
+        study, _ = seed_study(session, settings, config, source_path=Path(path), builder=builder)
+    except (StudySourceError, StimuliError) as exc:
+        session.rollback()
+        path.unlink(missing_ok=True)
+        raise InvalidResponseError(
+            f"{filename}: cannot make the study's clips: {exc}", slug="bad-study-file"
+        ) from exc
     audit(session, actor, "create_study", study_id=config.id, detail={"file": filename})
     session.commit()
     return study, config

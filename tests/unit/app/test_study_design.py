@@ -180,3 +180,44 @@ def test_key_lines_follow_tables_and_arrays() -> None:
     assert lines[("p", 1, "q")] == 10
     assert line_of(lines, ("p", 1, "motion", "file")) == 9
     assert line_of(lines, ("nothing",)) is None
+
+
+def test_choose_group_fills_the_smallest_of_many() -> None:
+    import random
+
+    from app.participant.assignment import choose_group
+
+    counts = dict.fromkeys(range(1, 13), 5)
+    counts[7] = 4
+    assert choose_group(counts, random.Random(0)) == (7, "group 7 smallest (4)")
+    counts[7] = 5
+    counts[3] = 6
+    seen = {choose_group(counts, random.Random(seed))[0] for seed in range(200)}
+    assert seen == set(range(1, 13)) - {3}
+    assert choose_group(counts, random.Random(1))[1] == "11 of 12 groups tie at 5, random choice"
+    # the paper's two groups keep their reasons
+    assert choose_group({1: 2, 2: 3}, random.Random(0)) == (1, "group 1 smaller (2 < 3)")
+
+
+def test_flow_places_of_several_pairs() -> None:
+    from app.study.flow import At, Step, flow_places, next_at, parse_at
+
+    places = flow_places(3)
+    assert [p.key for p in places[5:11]] == [
+        "clip_1",
+        "questionnaire_1",
+        "clip_2",
+        "questionnaire_2",
+        "comparison",
+        "pair2-clip_1",
+    ]
+    assert places[-1] == At(Step.done)
+    assert len(places) == 5 + 3 * 5 + 1
+    for here, there in itertools.pairwise(places):
+        assert next_at(here, n_blocks=3) == there
+    assert next_at(At(Step.comparison), n_blocks=1) == At(Step.done)
+    assert parse_at("pair3-comparison") == At(Step.comparison, 2)
+    assert parse_at("clip_1") == At(Step.clip_1)
+    for bad in ("pair1-clip_1", "pair9-clip_1", "pair2-consent", "pair2-nope", "nope"):
+        assert parse_at(bad) is None
+    assert next_at(At(Step.screening), excluded=True) == At(Step.excluded)

@@ -1,0 +1,54 @@
+"""An uploaded study file whose motion cannot be made is a clear 422 that stores nothing, and
+its validation errors give field and line."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+from experimenter_support import Session, add_user
+from fastapi.testclient import TestClient
+
+from app.settings import Settings
+
+DEMO_TOML = Path(__file__).resolve().parents[2] / "app" / "studies" / "demo.toml"
+
+
+@pytest.fixture
+def exp(seeded: Settings, app_client: Callable[[Settings], TestClient]) -> Iterator[Session]:
+    add_user(seeded)
+    with app_client(seeded) as http:
+        s = Session(http)
+        s.login()
+        yield s
+
+
+def test_an_uploaded_study_naming_a_missing_bvh_is_refused(exp: Session, seeded: Settings) -> None:
+    exp.http.app.state.stimulus_builder = None  # the real builder: it reads the BVH file
+    text = (
+        DEMO_TOML.read_text(encoding="utf-8")
+        .replace('id = "demo"', 'id = "mocap"', 1)
+        .replace(
+            'motion = { kind = "dance", seed = 7, duration_s = 15.0 }',
+            'motion = { file = "nowhere/dance.bvh" }',
+        )
+    )
+    assert "nowhere/dance.bvh" in text
+    resp = exp.post(
+        "/dashboard/studies",
+        files={"study_file": ("mocap.toml", text.encode(), "application/toml")},
+    )
+    assert resp.status_code == 422, resp.text
+    assert "pairs.0.motion.file" in resp.text
+    assert "nowhere/dance.bvh" in resp.text
+    assert exp.get("/dashboard/studies/mocap").status_code == 404
+    assert not (seeded.data_dir / "studies" / "mocap.toml").exists()
+    line = next(k for k, t in enumerate(text.splitlines(), 1) if "nowhere/dance.bvh" in t)
+    bad = text.replace('{ file = "nowhere/dance.bvh" }', '{ file = "a.bvh", end_s = -1 }')
+    resp = exp.post(
+        "/dashboard/studies",
+        files={"study_file": ("mocap.toml", bad.encode(), "application/toml")},
+    )
+    assert resp.status_code == 422
+    assert f"pairs.0.motion.end_s (line {line})" in resp.text
