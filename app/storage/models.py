@@ -142,7 +142,7 @@ class Assignment(Base):
     count_group_1: Mapped[int] = mapped_column(Integer)
     count_group_2: Mapped[int] = mapped_column(Integer)
     counts: Mapped[dict[str, int] | None] = mapped_column(JSON)
-    """Every design group's count (``"number" -> n``; migration 0003, ``None`` before)."""
+    """Every design group's count (``"number" -> n``; migration 0004, ``None`` before)."""
     reason: Mapped[str] = mapped_column(String(200))
     assigned_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
 
