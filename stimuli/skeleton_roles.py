@@ -158,35 +158,58 @@ class _Assigner:
 
     def run(self) -> bool:
         t = self.t
-        pelvis = self._pelvis()
-        if pelvis is None:
+        branch = self._pelvis()
+        if branch is None:
             return False
-        branches = sorted(t.children[pelvis], key=lambda c: -t.size[c])
+        branches = sorted(t.children[branch], key=lambda c: -t.size[c])
         spine_start, legs = branches[0], branches[1:3]
-        self.put(pelvis, Role.PELVIS)
-        self.on_chain.add(pelvis)
         spine = t.chain(spine_start)
         while len(t.children[spine[-1]]) == 2:  # a prop or extra joint: follow the larger
             spine += t.chain(max(t.children[spine[-1]], key=lambda c: t.size[c]))
         chest = spine[-1]
         if len(t.children[chest]) < 3:
             return False
-        self.on_chain.update(spine)
+        pelvis = self._named_pelvis_above(branch)
+        if pelvis != branch:  # 3ds Max Biped: the legs hang from "Bip01 Spine"
+            spine = [branch, *spine]
+        self.put(pelvis, Role.PELVIS)
+        self.on_chain.update([pelvis, branch, *spine])
+        neck_joint: int | None = None
+        if t.hint[chest] == Role.NECK and len(spine) >= 2:  # Biped: arms branch at the neck
+            neck_joint, chest = chest, spine[-2]
+            self.put(neck_joint, Role.NECK)
         self.put(chest, Role.CHEST)
-        between = t.real(spine[:-1])
+        between = t.real(spine[: spine.index(chest)])
         named = [k for k in between if t.hint[k] == Role.SPINE]
         if between:
             self.put(named[0] if named else between[0], Role.SPINE)
-        arms, neck = self._arms_and_neck(chest)
-        sides = self._sides(pelvis, chest, legs, arms)
+        arms, neck = self._arms_and_neck(neck_joint if neck_joint is not None else chest)
+        sides = self._sides(branch, chest, legs, arms)
         if sides is None:
             return False
         for leg, s in zip(legs, sides[0], strict=True):
             self._leg(t.chain(leg), s)
         for arm, s in zip(arms, sides[1], strict=True):
             self._arm(t.chain(arm), s)
-        self._neck(t.chain(neck))
+        self._neck(t.chain(neck), has_neck=neck_joint is not None)
         return True
+
+    def _named_pelvis_above(self, branch: int) -> int:
+        """``branch``, or the nearest single-child ancestor whose name says pelvis when
+        ``branch``'s does not (Biped's ``Bip01 Pelvis`` above ``Bip01 Spine``)."""
+        t = self.t
+        if t.hint[branch] == Role.PELVIS:
+            return branch
+        k = t.sk.parents[branch]
+        while k >= 0 and len(t.children[k]) == 1:
+            if t.hint[k] == Role.PELVIS:
+                self.notes.append(
+                    f"{t.sk.names[k]}: the legs and the spine branch at {t.sk.names[branch]}, "
+                    f"below it; the name decides the pelvis"
+                )
+                return k
+            k = t.sk.parents[k]
+        return branch
 
     def _pelvis(self) -> int | None:
         t = self.t
@@ -310,15 +333,19 @@ class _Assigner:
             if elbow - j >= 0:
                 self.put(real[elbow - j], Role(f"{group}_{s}"))
 
-    def _neck(self, chain: list[int]) -> None:
+    def _neck(self, chain: list[int], *, has_neck: bool = False) -> None:
+        """Neck (first joint, or the one named so) and head; only the head when the neck is
+        the joint the arms branch from (``has_neck``)."""
         t = self.t
         self.on_chain.update(chain)
         real = t.real(chain)
         if not real:
             return
-        named = [i for i, k in enumerate(real) if t.hint[k] == Role.NECK]
-        neck = named[0] if named else 0
-        self.put(real[neck], Role.NECK)
+        neck = -1
+        if not has_neck:
+            named = [i for i, k in enumerate(real) if t.hint[k] == Role.NECK]
+            neck = named[0] if named else 0
+            self.put(real[neck], Role.NECK)
         heads = [i for i, k in enumerate(real) if i > neck and t.hint[k] == Role.HEAD]
         head = heads[0] if heads else (len(real) - 1 if len(real) - 1 > neck else None)
         if head is not None:

@@ -10,7 +10,7 @@ import numpy.typing as npt
 import pytest
 from numpy.testing import assert_allclose
 
-from stimuli import Motion, Role, load_bvh, resample, save_bvh
+from stimuli import Motion, Role, load_bvh, map_roles, resample, save_bvh
 
 pytestmark = pytest.mark.mocap
 
@@ -154,6 +154,9 @@ def test_round_trip(mocap_dir: Path, name: str) -> None:
 def test_roles(mocap_dir: Path, name: str) -> None:
     m = _motion(mocap_dir, name)
     assert set(m.roles.values()) >= PAPER_ROLES
+    # the roles read off the hierarchy are exactly the names' (pinned in test_roles.py)
+    assert m.roles == map_roles(m.joint_names)
+    assert m.role_notes == ()
     if name == CMU:
         assert m.unmapped_joints == ["rButtock", "lButtock"]
         assert m.joint_names[m.root_index] == "hip"

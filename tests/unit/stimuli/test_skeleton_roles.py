@@ -266,3 +266,73 @@ def test_not_a_biped_falls_back_to_names() -> None:
     assert found.roles == {"Hips": Role.PELVIS, "LeftUpLeg": Role.HIP_L, "LeftLeg": Role.KNEE_L}
     assert set(found.reasons.values()) == {REASON_NAME}
     assert any("roles from the joint names only" in n for n in found.notes)
+
+
+# 3ds Max Biped's own hierarchy: the legs hang from "Bip01 Spine" (below "Bip01 Pelvis") and
+# the clavicles and the head from "Bip01 Neck"
+BIPED_TREE: tuple[tuple[str, str | None, tuple[float, float, float]], ...] = (
+    ("Bip01", None, (0.0, 0.95, 0.0)),
+    ("Bip01 Pelvis", "Bip01", (0.0, 0.0, 0.0)),
+    ("Bip01 Spine", "Bip01 Pelvis", (0.0, 0.08, 0.0)),
+    ("Bip01 L Thigh", "Bip01 Spine", (0.09, -0.1, 0.0)),
+    ("Bip01 L Calf", "Bip01 L Thigh", (0.0, -0.42, 0.0)),
+    ("Bip01 L Foot", "Bip01 L Calf", (0.0, -0.42, 0.0)),
+    ("Bip01 L Toe0", "Bip01 L Foot", (0.0, -0.05, 0.14)),
+    ("Bip01 R Thigh", "Bip01 Spine", (-0.09, -0.1, 0.0)),
+    ("Bip01 R Calf", "Bip01 R Thigh", (0.0, -0.42, 0.0)),
+    ("Bip01 R Foot", "Bip01 R Calf", (0.0, -0.42, 0.0)),
+    ("Bip01 R Toe0", "Bip01 R Foot", (0.0, -0.05, 0.14)),
+    ("Bip01 Spine1", "Bip01 Spine", (0.0, 0.15, 0.0)),
+    ("Bip01 Spine2", "Bip01 Spine1", (0.0, 0.15, 0.0)),
+    ("Bip01 Neck", "Bip01 Spine2", (0.0, 0.15, 0.0)),
+    ("Bip01 L Clavicle", "Bip01 Neck", (0.03, 0.0, 0.0)),
+    ("Bip01 L UpperArm", "Bip01 L Clavicle", (0.15, 0.0, 0.0)),
+    ("Bip01 L Forearm", "Bip01 L UpperArm", (0.28, 0.0, 0.0)),
+    ("Bip01 L Hand", "Bip01 L Forearm", (0.25, 0.0, 0.0)),
+    ("Bip01 R Clavicle", "Bip01 Neck", (-0.03, 0.0, 0.0)),
+    ("Bip01 R UpperArm", "Bip01 R Clavicle", (-0.15, 0.0, 0.0)),
+    ("Bip01 R Forearm", "Bip01 R UpperArm", (-0.28, 0.0, 0.0)),
+    ("Bip01 R Hand", "Bip01 R Forearm", (-0.25, 0.0, 0.0)),
+    ("Bip01 Head", "Bip01 Neck", (0.0, 0.1, 0.0)),
+)
+
+
+def test_biped_hierarchy_legs_from_the_spine_arms_from_the_neck() -> None:
+    order = [n for n, _, _ in BIPED_TREE]
+    rot = ("Zrotation", "Xrotation", "Yrotation")
+    sk = Skeleton(
+        names=tuple(order),
+        parents=tuple(-1 if p is None else order.index(p) for _, p, _ in BIPED_TREE),
+        offsets=np.array([o for _, _, o in BIPED_TREE], dtype=np.float64),
+        channels=tuple(
+            ("Xposition", "Yposition", "Zposition", *rot) if p is None else rot
+            for _, p, _ in BIPED_TREE
+        ),
+        end_sites=((order.index("Bip01 Head"), (0.0, 0.1, 0.0)),),
+    )
+    found = assign_roles(sk)
+    by_role = {r.value: n for n, r in found.roles.items()}
+    assert by_role == {
+        "pelvis": "Bip01 Pelvis",
+        "spine": "Bip01 Spine",
+        "chest": "Bip01 Spine2",
+        "neck": "Bip01 Neck",
+        "head": "Bip01 Head",
+        "clavicle_l": "Bip01 L Clavicle",
+        "clavicle_r": "Bip01 R Clavicle",
+        "shoulder_l": "Bip01 L UpperArm",
+        "shoulder_r": "Bip01 R UpperArm",
+        "elbow_l": "Bip01 L Forearm",
+        "elbow_r": "Bip01 R Forearm",
+        "wrist_l": "Bip01 L Hand",
+        "wrist_r": "Bip01 R Hand",
+        "hip_l": "Bip01 L Thigh",
+        "hip_r": "Bip01 R Thigh",
+        "knee_l": "Bip01 L Calf",
+        "knee_r": "Bip01 R Calf",
+        "ankle_l": "Bip01 L Foot",
+        "ankle_r": "Bip01 R Foot",
+        "toe_l": "Bip01 L Toe0",
+        "toe_r": "Bip01 R Toe0",
+    }
+    assert any("the name decides the pelvis" in n for n in found.notes)
