@@ -156,3 +156,22 @@ def test_cost_matrix_refuses_weights_that_map_no_joint(
     )
     assert status == 0, err
     assert "wrist_l=LowerArm_L" in out
+
+
+def test_cost_matrix_on_a_collar_rig_weighs_the_upper_arms(
+    louise: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 13's symptom: 'unmapped joints (weight 0): ... LeftShoulder ... RightShoulder'."""
+    status, out, err = _run(
+        ["cost-matrix", str(louise), "--context", "0", "--min-gap", "0"], capsys
+    )
+    assert status == 0, err
+    assert "  unmapped joints (weight 0): none\n" in out
+    assert (
+        "  weighted joints of A (8): LeftShoulder, LeftElbow, RightShoulder, RightElbow, "
+        "LeftHip, LeftKnee, RightHip, RightKnee\n"
+    ) in out
+    assert (
+        "  role note: LeftShoulder: the name suggests clavicle_l, the structure says "
+        "shoulder_l (structure wins)\n"
+    ) in out
