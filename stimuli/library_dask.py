@@ -1,7 +1,7 @@
 """Dask runner of :func:`stimuli.library_transitions`.
 
 ``address`` is a ``dask.distributed`` scheduler address (``tcp://10.0.0.5:8786``, as printed
-by ``dask-scheduler``; any deployment ``distributed`` supports: SSH, Kubernetes, HPC job
+by ``dask scheduler``; any deployment ``distributed`` supports: SSH, Kubernetes, HPC job
 queues) or ``"local:N"`` for a :class:`distributed.LocalCluster` of N worker processes with one
 thread each on this machine (scheduler on 127.0.0.1, random port, no dashboard).
 

@@ -331,14 +331,17 @@ def library_transitions(
         raise SearchError("two motions have the same name; pass a mapping name -> motion")
     lib = library_features(lib_motions, weights=weights, nu=nu, floor_aligned=floor_aligned)
     fps = next(iter(lib_motions.values())).fps
+    n = threads if threads is not None else len(os.sched_getaffinity(0))
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise SearchError(f"threads must be a positive integer, got {threads!r}")
+    todo = _pair_indices(lib.names, pairs)
+    sizes = np.diff(lib.starts)
+    cells = sum(int(sizes[a]) * int(sizes[b]) for a, b in todo)
     plan = plan_items(
-        lib,
-        _pair_indices(lib.names, pairs),
-        fps,
-        context_s=context_s,
-        min_gap_s=min_gap_s,
-        edge_frames=edge_frames,
-    )
+        lib, todo, fps, context_s=context_s, min_gap_s=min_gap_s, edge_frames=edge_frames,
+        # at least 4 chunks per thread (or per 8 Dask workers) so that small libraries spread too
+        chunk_cells=max(1 << 16, min(CHUNK_CELLS, cells // (4 * (8 if dask else n)))),
+    )  # fmt: skip
     total = plan.total_cells
     log.info(
         "transitions: %d clips, %d frames, %d clip pairs, %.3g cells in %d chunks",
@@ -366,9 +369,6 @@ def library_transitions(
 
             results = run_dask(dask, lib, plan, k, thr, done)
         else:
-            n = threads if threads is not None else len(os.sched_getaffinity(0))
-            if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-                raise SearchError(f"threads must be a positive integer, got {threads!r}")
             results = _run_threads(lib, plan, k, thr, n, done)
     finally:
         if bar is not None:

@@ -157,6 +157,11 @@ def _clips(labels: Sequence[LabelledTransition]) -> set[str]:
     return {c for t in labels for c in (t.clip_a, t.clip_b)}
 
 
+def _per_mille(done: int, total: int) -> tuple[int, int]:
+    """Progress as (done, 1000): cell counts outgrow the jobs table's 32-bit integers."""
+    return (1000 * done // total if total > 0 else 1000), 1000
+
+
 def _run_propose(
     session: Session, settings: Settings, params: Mapping[str, Any], report: Reporter, _id: str
 ) -> dict[str, Any]:
@@ -171,7 +176,7 @@ def _run_propose(
         library_motions,
         per_pair=int(params.get("per_pair", 3)),
         seed=int(params.get("seed", 0)),
-        progress=lambda d, t: report(d, t, f"{d:.3g} of {t:.3g} cost-matrix cells searched"),
+        progress=lambda d, t: report(*_per_mille(d, t), f"{d:.3g} of {t:.3g} cost cells searched"),
     )
     added = add_candidates(session, [(c.clip_a, c.i, c.clip_b, c.j, c.reason) for c in found])
     return {"proposed": len(found), "added": added}

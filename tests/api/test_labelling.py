@@ -132,6 +132,8 @@ def test_label_candidates_with_two_raters_then_fit_crossvalidate_and_make_stimul
 
     proposed = _job(alice, kind="propose")
     assert proposed["result"]["added"] >= 10
+    # progress in per mille of the cost cells searched (the job's bar on the dashboard)
+    assert (proposed["done"], proposed["total"]) == (1000, 1000)
     clip = alice.get("/api/experimenter/candidates/1/clip")
     assert clip.status_code == 200
     validate_player_clip(clip.json())
