@@ -82,6 +82,10 @@ def run_case(name: str, motions: dict[str, Motion], ref_rate: float, dask: bool)
         f"  peak RSS {peak_rss_gb():.2f} GB  rows {len(rows)}"
     ]
     if dask:
+        two = dict(list(motions.items())[:2])
+        t = time.perf_counter()
+        stimuli.library_transitions(two, dask="local:2", **kw)  # type: ignore[arg-type]
+        fixed = time.perf_counter() - t
         t = time.perf_counter()
         on_dask = stimuli.library_transitions(motions, dask="local:2", **kw)  # type: ignore[arg-type]
         dt = time.perf_counter() - t
@@ -89,7 +93,8 @@ def run_case(name: str, motions: dict[str, Motion], ref_rate: float, dask: bool)
         lines.append(
             f"{'':<44} {'':>5} {'':>8} {'':>9}  --dask local:2 {dt:>7.1f} s  "
             f"{cells / dt:>9.3g} cells/s = {dt / single:.2f} x single time  "
-            f"rows identical: {'yes' if same else 'NO'}"
+            f"rows identical: {'yes' if same else 'NO'}; of which about {fixed:.1f} s start-up "
+            "(a 2-clip run: cluster, workers' imports and JIT cache)"
         )
     return lines
 
