@@ -52,3 +52,30 @@ def test_an_uploaded_study_naming_a_missing_bvh_is_refused(exp: Session, seeded:
     )
     assert resp.status_code == 422
     assert f"pairs.0.motion.end_s (line {line})" in resp.text
+
+
+def test_a_three_pair_study_page_lists_the_design_groups(exp: Session) -> None:
+    import tomllib
+
+    import tomli_w
+    from fake_clips import fake_stimulus_set
+
+    exp.http.app.state.stimulus_builder = fake_stimulus_set
+    data = tomllib.loads(DEMO_TOML.read_text(encoding="utf-8"))
+    data["id"] = "three"
+    data.pop("groups")
+    data["pairs"] = [
+        {"id": pid, "motion": {"kind": "dance", "seed": k}}
+        for k, pid in enumerate(("walk", "dance", "gesture"))
+    ]
+    resp = exp.post(
+        "/dashboard/studies",
+        files={"study_file": ("three.toml", tomli_w.dumps(data).encode(), "application/toml")},
+    )
+    assert resp.status_code == 303, resp.text
+    page = exp.get("/dashboard/studies/three").text
+    assert "original_first; pairs walk, dance, gesture" in page
+    assert "optimized_first; pairs gesture, dance, walk" in page  # a mirrored row (odd P)
+    numbers = exp.get("/api/experimenter/studies/three/enrolment").json()
+    assert sorted(numbers["groups"], key=int) == [str(k) for k in range(1, 13)]
+    assert numbers["imbalance"] == 0
