@@ -360,7 +360,8 @@ def create_study(
     builder: Builder | None = None,
 ) -> tuple[Study, StudyConfig]:
     """Validate a study file's TOML text, store it under ``data_dir/studies`` and seed it
-    with generated stimuli; a study id already in use is a conflict."""
+    with its stimuli, as a draft (preview it, then launch it); a study id already in use is
+    a conflict."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -385,6 +386,7 @@ def create_study(
         raise InvalidResponseError(
             f"{filename}: cannot make the study's clips: {exc}", slug="bad-study-file"
         ) from exc
+    study.state, study.recruitment_open = "draft", False  # recruitment opens at launch
     audit(session, actor, "create_study", study_id=config.id, detail={"file": filename})
     session.commit()
     return study, config

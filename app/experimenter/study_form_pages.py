@@ -275,3 +275,24 @@ def submit_preview(
         path="/",
     )
     return response
+
+
+@router.post("/dashboard/stimulus-sets/{job_id}/study")
+async def submit_study_from_set(
+    job_id: str,
+    request: Request,
+    user: CurrentExperimenter,
+    session: SessionDep,
+    settings: SettingsDep,
+) -> Response:
+    """One click on a stimulus-set job's page: a draft study of that set, then its page."""
+    builder = getattr(request.app.state, "stimulus_builder", None)
+
+    def work() -> str:
+        study = life.draft_from_stimulus_set(
+            session, settings, job_id, actor=user.username, builder=builder
+        )
+        return study.id
+
+    study_id = await run_in_threadpool(work)
+    return see_other(f"/dashboard/studies/{study_id}")

@@ -20,7 +20,7 @@ from sqlalchemy.orm import Session
 
 from app.errors import InvalidResponseError
 from app.settings import PACKAGED_DEMO_STUDY
-from app.storage.models import Job
+from app.storage.models import Job, LibraryMotion
 from app.study.study_file import StudyConfig
 
 PAGE_BREAK = "---"
@@ -53,28 +53,51 @@ def stimulus_options(session: Session, base: Mapping[str, Any]) -> list[Stimulus
     file model takes a stimulus set) the dashboard's finished stimulus-set jobs."""
     options = [StimulusOption(KEEP, "As in the study: " + describe_stimuli(base), {})]
     for kind, label, seed, duration in GENERATED_KINDS:
-        motion = {"kind": kind, "seed": seed, "duration_s": duration}
+        generated = {"kind": kind, "seed": seed, "duration_s": duration}
         options.append(
             StimulusOption(
                 f"generated:{kind}",
                 f"{label} (seed {seed}, {duration:g} s)",
-                {"pairs": [{"id": kind, "motion": motion}]},
+                {"pairs": [{"id": kind, "motion": generated}]},
             )
         )
-    if "stimuli" in StudyConfig.model_fields:
-        for job in session.scalars(
-            select(Job)
-            .where(Job.kind == "stimuli", Job.status == "done")
-            .order_by(Job.created_at.desc())
-        ):
-            options.append(
-                StimulusOption(
-                    f"set:{job.id}",
-                    f"Stimulus set of job {job.id} ({job.params.get('motion', '?')})",
-                    {"stimuli": f"../stimulus_sets/{job.id}/manifest.json", "pairs": []},
-                )
+    for row in session.scalars(select(LibraryMotion).order_by(LibraryMotion.name)):
+        options.append(
+            StimulusOption(
+                f"bvh:{row.name}",
+                f"BVH from the motion library: {row.name} ({row.n_frames} frames "
+                f"at {row.fps:g} fps), original vs optimized weights",
+                {"pairs": [{"id": pair_slug(row.name), "motion": {"file": _library(row)}}]},
             )
+        )
+    for job in session.scalars(
+        select(Job)
+        .where(Job.kind == "stimuli", Job.status == "done")
+        .order_by(Job.created_at.desc())
+    ):
+        options.append(
+            StimulusOption(
+                f"set:{job.id}",
+                f"Stimulus set of job {job.id} ({job.params.get('motion', '?')}, fitted weights)",
+                {"stimuli": stimulus_set_path(job.id), "pairs": []},
+            )
+        )
     return options
+
+
+def stimulus_set_path(job_id: str) -> str:
+    """A dashboard stimulus set's manifest, relative to a dashboard study file."""
+    return f"../stimulus_sets/{job_id}/manifest.json"
+
+
+def _library(motion: LibraryMotion) -> str:
+    return f"../library/{motion.file_name}"  # the study files live in data_dir/studies
+
+
+def pair_slug(name: str) -> str:
+    """A stimulus pair id made from a motion's name (lower case, 1-48 of a-z0-9_-)."""
+    slug = re.sub(r"[^a-z0-9_-]+", "-", name.lower()).strip("-_") or "motion"
+    return (slug if slug[0].isalpha() else "m-" + slug)[:48]
 
 
 def describe_stimuli(data: Mapping[str, Any]) -> str:
@@ -191,13 +214,14 @@ def study_from_form(
             slug="bad-study-form",
         )
     data.update(option.fragment)
+    if option.fragment.get("pairs"):
+        data.pop("stimuli", None)
     template = paper_template()
     for example in ("example_walk", "example_bad"):
+        # the examples' own motion (the template's generated ones when there is none): a
+        # dashboard stimulus set has no example clips, and pairs need the examples' motion
         shown = dict(data.get(example) or template[example])
-        if option.fragment.get("stimuli"):
-            shown.pop("motion", None)  # the set's own example clips
-        elif option.fragment.get("pairs"):
-            data.pop("stimuli", None)
+        if option.value != KEEP:
             shown.setdefault("motion", template[example]["motion"])
         data[example] = shown
     return data

@@ -18,12 +18,16 @@ from sqlalchemy.orm import Session
 
 from app.errors import ConflictError, InvalidResponseError
 from app.experimenter.dashboard_data import audit
+from app.experimenter.jobs import job
+from app.experimenter.study_forms import paper_template, stimulus_set_path
 from app.participant.target import checked_target, close_when_target_reached
 from app.settings import Settings
 from app.storage.models import Participant, Stimulus, Study
 from app.study.catalog import get_study
-from app.study.seeding import Builder, add_stimuli, generate_stimuli
+from app.study.motion_sources import StudySourceError
+from app.study.seeding import Builder, GeneratedStimuli, add_stimuli, generate_stimuli
 from app.study.study_file import StudyConfig, StudyFileError, parse_study
+from stimuli.errors import StimuliError
 
 logger = logging.getLogger(__name__)
 
@@ -36,8 +40,25 @@ def validated(data: dict[str, Any], *, source: str) -> StudyConfig:
         raise InvalidResponseError(str(exc), slug="bad-study-file") from exc
 
 
+def _studies_dir(settings: Settings) -> Path:
+    """Where dashboard study files live; their relative paths (``../library/x.bvh``,
+    ``../stimulus_sets/j_.../manifest.json``) resolve against it."""
+    return settings.data_dir / "studies"
+
+
+def _generate(settings: Settings, config: StudyConfig, builder: Builder | None) -> GeneratedStimuli:
+    try:
+        return generate_stimuli(
+            settings, config.id, config, builder=builder, base_dir=_studies_dir(settings)
+        )
+    except (StudySourceError, StimuliError) as exc:
+        raise InvalidResponseError(
+            f"cannot make the study's clips: {exc}", slug="bad-study-file"
+        ) from exc
+
+
 def _write_study_file(settings: Settings, config: StudyConfig) -> Path:
-    directory = settings.data_dir / "studies"
+    directory = _studies_dir(settings)
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / f"{config.id}.toml"
     body = config.model_dump(mode="json", exclude_none=True)
@@ -63,7 +84,7 @@ def save_draft(
     if session.get(Study, config.id) is not None:
         raise ConflictError(f"there is already a study {config.id!r}", slug="study-exists")
     session.commit()  # no write lock held while the clips are generated
-    generated = generate_stimuli(settings, config.id, config, builder=builder)
+    generated = _generate(settings, config, builder)
     path = _write_study_file(settings, config)
     if session.get(Study, config.id) is not None:  # made meanwhile by someone else
         raise ConflictError(f"there is already a study {config.id!r}", slug="study-exists")
@@ -108,7 +129,7 @@ def update_draft(
         )
     target_n = checked_target(target_n, config)
     session.commit()
-    generated = generate_stimuli(settings, study_id, config, builder=builder)
+    generated = _generate(settings, config, builder)
     study, _ = get_study(session, study_id)
     _require_draft(study)
     old_files = list(
@@ -156,6 +177,47 @@ def copy_study(
         builder=builder,
         action="copy_study",
         detail={"from": study_id},
+    )
+
+
+def draft_from_stimulus_set(
+    session: Session,
+    settings: Settings,
+    job_id: str,
+    *,
+    actor: str,
+    builder: Builder | None = None,
+) -> Study:
+    """A draft over the paper's template showing a finished stimulus-set job's clips (its
+    fitted weights against the original ones); the draft already made from it, if any."""
+    row = job(session, job_id)
+    if row.kind != "stimuli" or row.status != "done":
+        raise ConflictError(
+            f"job {job_id!r} is not a finished stimulus-set job ({row.kind}, {row.status})",
+            slug="not-a-stimulus-set",
+        )
+    study_id = "set-" + job_id.removeprefix("j_")
+    existing = session.get(Study, study_id)
+    if existing is not None:
+        return existing
+    motions = " into ".join(
+        str(m) for m in (row.params.get("motion"), row.params.get("second_motion")) if m
+    )
+    data = {
+        **paper_template(),
+        "id": study_id,
+        "title": f"Transitions in {motions or 'a stimulus set'} (stimulus set {job_id})",
+        "stimuli": stimulus_set_path(job_id),
+        "pairs": [],
+    }
+    return save_draft(
+        session,
+        settings,
+        data,
+        actor=actor,
+        builder=builder,
+        action="create_draft",
+        detail={"stimulus_set": job_id},
     )
 
 

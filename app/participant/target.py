@@ -75,7 +75,7 @@ def refuse_when_full(
         return
     groups = group_numbers(config)
     share = study.target_n // len(groups)
-    counts = group_counts(session, study.id, now=now, timeout=timeout)
+    counts = group_counts(session, study.id, now=now, timeout=timeout, groups=groups)
     if min(counts.get(g, 0) for g in groups) >= share:
         raise ForbiddenError(
             "all places in this study are taken at the moment; thank you for your interest",

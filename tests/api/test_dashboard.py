@@ -314,7 +314,10 @@ def test_create_a_study_from_an_uploaded_study_file(exp: Session, seeded: Settin
     )
     assert resp.status_code == 303, resp.text
     assert resp.headers["location"] == "/dashboard/studies/second"
-    assert exp.get("/dashboard/studies/second").status_code == 200
+    page = exp.get("/dashboard/studies/second")
+    assert page.status_code == 200
+    assert '<strong id="study-state">draft</strong>' in page.text  # launched from its page
+    assert '<strong id="recruitment-state">closed</strong>' in page.text
     again = exp.post(
         "/dashboard/studies",
         files={"study_file": ("second.toml", text.encode(), "application/toml")},
