@@ -13,7 +13,7 @@ from analysis.anova import ANOVA_COLUMNS, MIXED_COLUMNS, anova
 from analysis.descriptives import Descriptives, descriptives
 from analysis.diagnostics import Diagnostics, diagnostics
 from analysis.effects import PairedEffect, paired_effect, partial_eta_squared_ci
-from analysis.errors import AnalysisError, DesignError, SchemaError
+from analysis.errors import AnalysisError, DesignError, NoResponsesError, SchemaError
 from analysis.multiplicity import holm
 from analysis.nonparametric import (
     TestResult,
@@ -48,6 +48,7 @@ __all__ = [
     "DesignError",
     "Diagnostics",
     "ItemAnova",
+    "NoResponsesError",
     "PairedEffect",
     "ReportFiles",
     "SchemaError",

@@ -6,7 +6,7 @@ Every message names the thing that is wrong, the offending values and what was e
 
 from __future__ import annotations
 
-__all__ = ["AnalysisError", "DesignError", "SchemaError"]
+__all__ = ["AnalysisError", "DesignError", "NoResponsesError", "SchemaError"]
 
 
 class AnalysisError(ValueError):
@@ -14,7 +14,11 @@ class AnalysisError(ValueError):
 
 
 class SchemaError(AnalysisError):
-    """The responses table does not follow the SPEC §6 ``responses`` contract."""
+    """The responses table does not follow the ``responses`` contract (docs/exported-data.md)."""
+
+
+class NoResponsesError(SchemaError):
+    """The responses table has its columns but no rows: nobody has answered yet."""
 
 
 class DesignError(AnalysisError):

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.errors import SchemaError
+from analysis.errors import NoResponsesError, SchemaError
 
 __all__ = [
     "COLUMNS",
@@ -162,17 +162,17 @@ def validate_responses(df: pd.DataFrame, *, require_complete: bool = True) -> pd
     missing = [c for c in COLUMNS if c not in df.columns]
     if missing:
         raise SchemaError(
-            f"responses table is missing column(s) {missing}; expected exactly the SPEC §6 "
-            f"columns {list(COLUMNS)}"
+            f"responses table is missing column(s) {missing}; expected exactly the "
+            f"columns {list(COLUMNS)} (see the export's codebook.md or docs/exported-data.md)"
         )
     extra = [str(c) for c in df.columns if c not in COLUMNS]
     if extra:
         raise SchemaError(
-            f"responses table has unknown column(s) {extra}; expected exactly the SPEC §6 "
-            f"columns {list(COLUMNS)}"
+            f"responses table has unknown column(s) {extra}; expected exactly the "
+            f"columns {list(COLUMNS)} (see the export's codebook.md or docs/exported-data.md)"
         )
     if len(df) == 0:
-        raise SchemaError("responses table has no rows")
+        raise NoResponsesError("responses table has no rows: no participant has answered yet")
 
     out = pd.DataFrame(index=df.index)
     for col in (*_STRING_COLUMNS, *_STRING_COLUMNS_2):

@@ -1,4 +1,9 @@
-"""The ``transition-study`` command line: one sub-command per module in :mod:`app.commands`."""
+"""The ``transition-study`` command line: one sub-command per module in :mod:`app.commands`.
+
+Every command's user errors (bad files, bad data, a missing database) end here as one line on
+standard error and exit status 1; wrong invocations exit 2 (argparse's code). Command modules
+import their heavy dependencies inside their handlers so ``transition-study --help`` stays fast.
+"""
 
 from __future__ import annotations
 
@@ -7,8 +12,6 @@ import importlib
 import logging
 import sys
 from collections.abc import Sequence
-
-from stimuli.errors import StimuliError
 
 # Each module defines ``register(subparsers) -> None`` adding its sub-command(s) with
 # ``set_defaults(handler=...)``; a handler takes the parsed namespace and returns an exit status.
@@ -28,7 +31,60 @@ COMMAND_MODULES: tuple[str, ...] = (
     "app.commands.users",
 )
 
+EXIT_OK = 0
+EXIT_DATA = 1
 EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+EXIT_CODES_HELP = (
+    "exit status: 0 done; 1 bad data, a missing or unreadable file or a missing study database "
+    "(one line on standard error); 2 a wrong invocation (unknown option, missing argument); "
+    "130 interrupted."
+)
+
+# User errors by class name: matching names instead of importing the classes keeps
+# `transition-study --help` from loading numpy, SQLAlchemy and FastAPI. An exception whose
+# class (or a base class) is listed is printed as one line; anything else is a bug and keeps
+# its traceback.
+USER_ERRORS: frozenset[str] = frozenset(
+    {
+        "app.commands.checks.CommandError",
+        "stimuli.errors.StimuliError",
+        "analysis.errors.AnalysisError",
+        "app.errors.AppError",
+        "app.study.study_file.StudyFileError",
+        "sqlalchemy.exc.OperationalError",
+        "pydantic_core._pydantic_core.ValidationError",
+    }
+)
+
+
+def _qualified(cls: type) -> str:
+    return f"{cls.__module__}.{cls.__qualname__}"
+
+
+def is_user_error(exc: BaseException) -> bool:
+    """Whether ``exc`` is a user error (one of :data:`USER_ERRORS` or an ``OSError``)."""
+    if isinstance(exc, OSError):
+        return True
+    return any(_qualified(cls) in USER_ERRORS for cls in type(exc).__mro__)
+
+
+def error_line(exc: BaseException) -> str:
+    """``exc`` as one line: its first line, the file name of an ``OSError``."""
+    if isinstance(exc, OSError) and exc.strerror:
+        name = f" {str(exc.filename)!r}" if exc.filename is not None else ""
+        return f"cannot open{name}: {exc.strerror}"
+    detail = getattr(exc, "detail", None)
+    text = detail if isinstance(detail, str) and detail else str(exc)
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    if _qualified(type(exc)) == "pydantic_core._pydantic_core.ValidationError":
+        return "invalid settings: " + "; ".join(lines[1:3])
+    if any(_qualified(c) == "sqlalchemy.exc.OperationalError" for c in type(exc).__mro__):
+        orig = getattr(exc, "orig", None)
+        lines = [str(orig).splitlines()[0]] if orig is not None and str(orig) else lines
+        return f"database error: {lines[0] if lines else type(exc).__name__}"
+    return lines[0] if lines else type(exc).__name__
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -39,6 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
             "Pick transition points between motion-capture segments with the Lee et al. cost "
             "metric, fit its weights, run the perceptual user study and analyse it."
         ),
+        epilog=EXIT_CODES_HELP,
     )
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -50,6 +107,9 @@ def build_parser() -> argparse.ArgumentParser:
                 continue
             raise
         module.register(subparsers)
+    for sub in subparsers.choices.values():
+        if sub.epilog is None:
+            sub.epilog = EXIT_CODES_HELP
     return parser
 
 
@@ -67,12 +127,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         status: int = handler(args)
-    except (StimuliError, FileNotFoundError, IsADirectoryError) as exc:
-        sys.stderr.write(f"transition-study {args.command}: error: {exc}\n")
-        return EXIT_USAGE
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
-        return 130
+        return EXIT_INTERRUPTED
+    except Exception as exc:
+        if not is_user_error(exc):
+            raise
+        sys.stderr.write(f"transition-study {args.command}: error: {error_line(exc)}\n")
+        exit_status = getattr(exc, "exit_status", EXIT_DATA)
+        return exit_status if isinstance(exit_status, int) else EXIT_DATA
     return status
 
 

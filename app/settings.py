@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from functools import lru_cache
 from pathlib import Path
 from typing import Literal, Self
@@ -13,16 +14,32 @@ DEV_SECRET = "dev-only-change-me"
 PACKAGED_DEMO_STUDY = Path(__file__).resolve().parent / "studies" / "demo.toml"
 
 
+def default_data_dir() -> Path:
+    """Where the database and generated files live unless TS_DATA_DIR / TS_DATABASE_URL say
+    otherwise: ``var/`` of the checkout (the folder holding ``pyproject.toml``) whatever the
+    current directory; for an installed (non-checkout) copy, ``$XDG_DATA_HOME/transition-study``
+    (default ``~/.local/share/transition-study``)."""
+    checkout = Path(__file__).resolve().parents[1]
+    if (checkout / "pyproject.toml").is_file():
+        return checkout / "var"
+    xdg = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(xdg) / "transition-study"
+
+
+DEFAULT_DATA_DIR = default_data_dir()
+DEFAULT_DATABASE_URL = f"sqlite:///{DEFAULT_DATA_DIR / 'transition-study.db'}"
+
+
 class Settings(BaseSettings):
     """Everything the web app and its commands need to know about their environment."""
 
     model_config = SettingsConfigDict(env_prefix="TS_", env_file=".env", extra="ignore")
 
-    database_url: str = "sqlite:///var/transition-study.db"
+    database_url: str = DEFAULT_DATABASE_URL
     secret_key: SecretStr = SecretStr(DEV_SECRET)
     environment: Literal["development", "test", "production"] = "development"
     study_file: Path = PACKAGED_DEMO_STUDY
-    data_dir: Path = Path("var")
+    data_dir: Path = DEFAULT_DATA_DIR
     max_body_bytes: int = Field(default=64 * 1024, ge=1024)
     cookie_secure: bool = False
     sqlite_busy_timeout_ms: int = Field(default=30_000, ge=0)

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-import analysis
+from app.commands.checks import CommandError, require_file, writable_file
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -16,7 +16,8 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         aliases=["analyse"],
         help="ANOVA report (paper's 2x2 and the correct mixed design) on exported responses",
         description=(
-            "Read an exported responses table (CSV or JSON, the columns of SPEC §6), print the "
+            "Read an exported responses table (CSV or JSON; its columns are described in the "
+            "export's codebook.md and in docs/exported-data.md), print the "
             "key tables (design, Table-2 descriptives, mixed ANOVA, the paper's between-subjects "
             "ANOVA, Holm-corrected p) and optionally write a self-contained HTML report and a "
             "JSON file with every number."
@@ -47,7 +48,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 
 def run_analyze(args: argparse.Namespace) -> int:
-    """Run the analysis; exit 2 with a one-line message on a bad table."""
+    """Run the analysis; a bad or empty table is one line on standard error (exit 1)."""
+    require_file(args.responses, "responses table")
+    for option, path in (("--report", args.report), ("--json", args.json)):
+        if path is not None:
+            writable_file(path, option)
+    import analysis
+
     try:
         df = analysis.load_responses(args.responses, require_complete=not args.drop_incomplete)
         result = analysis.analyze(
@@ -62,7 +69,11 @@ def run_analyze(args: argparse.Namespace) -> int:
             sys.stdout.write(f"report: {files.html_path}\n")
             if files.json_path is not None:
                 sys.stdout.write(f"numbers: {files.json_path}\n")
+    except analysis.NoResponsesError as exc:
+        raise CommandError(
+            f"{args.responses}: no participant has answered yet (the table has no rows); "
+            "no report was written"
+        ) from exc
     except analysis.AnalysisError as exc:
-        sys.stderr.write(f"transition-study analyze: error: {exc}\n")
-        return 2
+        raise CommandError(str(exc)) from exc
     return 0

@@ -8,11 +8,8 @@ import math
 import sys
 from pathlib import Path
 
+from app.commands.checks import require_dir, require_file
 from app.commands.propose_labels import load_dir
-from stimuli.bvh import load_bvh
-from stimuli.crossval import leave_one_out, transfer_test
-from stimuli.labels import load_labels
-from stimuli.resample import resample
 
 log = logging.getLogger(__name__)
 
@@ -44,6 +41,15 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run(args: argparse.Namespace) -> int:
     """Run the cross-validation and print the statistics."""
+    from stimuli.bvh import load_bvh
+    from stimuli.crossval import leave_one_out, transfer_test
+    from stimuli.labels import load_labels
+    from stimuli.resample import resample
+
+    require_dir(args.directory, "DIR")
+    require_file(args.labels, "LABELS.csv")
+    if args.held_out is not None:
+        require_file(args.held_out, "--held-out")
     motions = load_dir(args.directory)
     labels = load_labels(args.labels, motions)
 

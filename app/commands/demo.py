@@ -5,11 +5,12 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from typing import TYPE_CHECKING
 
-from app.commands.cost_matrix import add_cost_arguments, report
-from stimuli.motion import Motion
-from stimuli.synthetic import synthetic_motion
-from stimuli.weights import resolve_weights
+from app.commands.cost_matrix import add_cost_arguments, check_outputs, report
+
+if TYPE_CHECKING:
+    from stimuli.motion import Motion
 
 KINDS = ("walk", "run", "dance", "gesture")
 
@@ -32,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         description=(
             "Generate a motion with stimuli.synthetic_motion (and optionally a second one), "
             "then print what `cost-matrix` prints: the clips, the cost range and the globally "
-            "optimal admissible transition; optionally write the matrix as a PNG."
+            "optimal admissible transition; optionally write the matrix as a figure (PNG)."
         ),
     )
     p.add_argument("--kind", choices=KINDS, default="dance", help="motion A's kind (default dance)")
@@ -59,6 +60,10 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run_demo(args: argparse.Namespace) -> int:
     """Generate the motion(s) and print the cost-matrix report."""
+    from stimuli.synthetic import synthetic_motion
+    from stimuli.weights import resolve_weights
+
+    check_outputs(args)
     weights = resolve_weights(args.weights)
     a: Motion = synthetic_motion(args.kind, seed=args.seed, duration_s=args.duration, fps=args.fps)
     source = f"synthetic_motion({args.kind!r}, seed={args.seed}, duration_s={args.duration:g})"

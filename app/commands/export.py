@@ -1,19 +1,16 @@
-"""``transition-study export``: the tidy tables of SPEC §6 and the codebook."""
+"""``transition-study export``: the responses and participants tables and their codebook."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import select
+from app.commands.checks import EXIT_USAGE, CommandError, require_study_database, writable_dir
 
-from app.errors import NotFoundError
-from app.settings import get_settings
-from app.storage.db import make_engine, make_sessionmaker
-from app.storage.models import Study
-from app.study.export import write_export
+REPORTED_STATUSES = ("completed", "in_progress", "abandoned", "excluded")
 
 
 def register(subparsers: Any) -> None:
@@ -22,11 +19,21 @@ def register(subparsers: Any) -> None:
         help="write responses, participants and the codebook (CSV or JSON)",
         description=(
             "Write responses.{csv,json}, participants.{csv,json}, codebook.json and "
-            "codebook.md for one study of TS_DATABASE_URL into OUT_DIR."
+            "codebook.md for one study of TS_DATABASE_URL into OUT_DIR and print how many "
+            "participants and responses they hold. The columns are described in the codebook "
+            "and in docs/exported-data.md."
         ),
     )
-    parser.add_argument("--format", choices=("csv", "json"), default="csv", dest="fmt")
-    parser.add_argument("out_dir", type=Path, metavar="OUT_DIR")
+    parser.add_argument(
+        "--format",
+        choices=("csv", "json"),
+        default="csv",
+        dest="fmt",
+        help="file format of the two tables (default csv; the codebook is always JSON + Markdown)",
+    )
+    parser.add_argument(
+        "out_dir", type=Path, metavar="OUT_DIR", help="folder to write into (created if absent)"
+    )
     parser.add_argument("--study", default=None, help="study id (default: the only study)")
     parser.add_argument(
         "--include-pilot", action="store_true", help="include pilot sessions (left out by default)"
@@ -40,20 +47,41 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(handler=export)
 
 
+def summary_line(participants: list[dict[str, Any]], n_responses: int) -> str:
+    """``"N participants (a completed / b in progress / ...), M responses"``."""
+    counts = Counter(str(row["status"]) for row in participants)
+    parts = " / ".join(f"{counts[s]} {s.replace('_', ' ')}" for s in REPORTED_STATUSES)
+    return f"{len(participants)} participants ({parts}), {n_responses} responses"
+
+
 def export(args: argparse.Namespace) -> int:
+    from sqlalchemy import select
+
+    from app.errors import NotFoundError
+    from app.settings import get_settings
+    from app.storage.db import make_engine, make_sessionmaker
+    from app.storage.models import Study
+    from app.study.export import participant_rows, response_rows, write_export
+
     settings = get_settings()
+    writable_dir(args.out_dir, "OUT_DIR")
+    require_study_database(settings)
     engine = make_engine(settings)
     try:
         with make_sessionmaker(engine)() as session:
             study_id = args.study
             if study_id is None:
                 ids = list(session.scalars(select(Study.id).order_by(Study.id)))
-                if len(ids) != 1:
-                    sys.stderr.write(
-                        f"transition-study export: the database holds studies {ids}; "
-                        "choose one with --study\n"
+                if not ids:
+                    raise CommandError(
+                        "the database holds no study yet; run `make run` first to seed the demo "
+                        "study, or create one on the dashboard"
                     )
-                    return 2
+                if len(ids) != 1:
+                    raise CommandError(
+                        f"the database holds studies {ids}; choose one with --study",
+                        status=EXIT_USAGE,
+                    )
                 study_id = ids[0]
             try:
                 paths = write_export(
@@ -65,10 +93,17 @@ def export(args: argparse.Namespace) -> int:
                     include_excluded=args.include_excluded,
                 )
             except NotFoundError as exc:
-                sys.stderr.write(f"transition-study export: {exc.detail}\n")
-                return 2
+                raise CommandError(exc.detail) from exc
+            participants = participant_rows(session, study_id, include_pilot=args.include_pilot)
+            responses = response_rows(
+                session,
+                study_id,
+                include_pilot=args.include_pilot,
+                include_excluded=args.include_excluded,
+            )
     finally:
         engine.dispose()
     for path in paths:
         sys.stdout.write(f"{path}\n")
+    sys.stdout.write(f"study {study_id}: {summary_line(participants, len(responses))}\n")
     return 0

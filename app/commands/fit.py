@@ -6,9 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from app.commands.checks import require_dir, require_file, writable_file
 from app.commands.propose_labels import load_dir
-from stimuli.fitting import fit_nu, fit_weights
-from stimuli.labels import load_labels
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -41,6 +40,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run(args: argparse.Namespace) -> int:
     """Fit, print, save."""
+    from stimuli.fitting import fit_nu, fit_weights
+    from stimuli.labels import load_labels
+
+    require_dir(args.directory, "DIR")
+    require_file(args.labels, "LABELS.csv")
+    writable_file(args.out, "--out")
     motions = load_dir(args.directory)
     labels = load_labels(args.labels, motions)
     if args.fit_nu:

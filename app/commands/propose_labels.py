@@ -6,18 +6,20 @@ import argparse
 import logging
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from stimuli.labels import COLUMNS
-from stimuli.library import load_library
-from stimuli.motion import Motion
-from stimuli.proposals import propose_candidates
-from stimuli.rater import rate_candidates
+from app.commands.checks import require_dir, writable_file
+
+if TYPE_CHECKING:
+    from stimuli.motion import Motion
 
 log = logging.getLogger(__name__)
 
 
 def load_dir(directory: Path) -> dict[str, Motion]:
     """The motion library of ``directory`` at 30 fps, with a log line per file."""
+    from stimuli.library import load_library
+
     return load_library(
         directory, progress=lambda k, n, name: log.info("loaded %d/%d %s", k, n, name)
     )
@@ -37,7 +39,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         ),
     )
     p.add_argument("directory", type=Path, metavar="DIR", help="folder of BVH files")
-    p.add_argument("--out", type=Path, default=Path("labels.csv"), help="CSV to write")
+    p.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        metavar="LABELS.csv",
+        help="the labels CSV to write (required, so nothing lands in the current folder unasked)",
+    )
     p.add_argument("--rate", action="store_true", help="label with the reference rater")
     p.add_argument("--seed", type=int, default=0, help="seed of the random candidates")
     p.set_defaults(handler=run)
@@ -45,6 +53,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run(args: argparse.Namespace) -> int:
     """Write the CSV; print how many rows."""
+    from stimuli.labels import COLUMNS
+    from stimuli.proposals import propose_candidates
+    from stimuli.rater import rate_candidates
+
+    require_dir(args.directory, "DIR")
+    writable_file(args.out, "--out")
     motions = load_dir(args.directory)
     cands = propose_candidates(motions, seed=args.seed)
     import csv

@@ -6,8 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from stimuli.errors import StimuliError
-from stimuli.reproduce import reproduce
+from app.commands.checks import require_dir, writable_dir
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -37,8 +36,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run(args: argparse.Namespace) -> int:
     """Run the pipeline; print where the report is and the headline numbers."""
-    if args.directory is not None and not args.directory.is_dir():
-        raise StimuliError(f"DIR {str(args.directory)!r} is not a folder of BVH files")
+    from stimuli.reproduce import reproduce
+
+    if args.directory is not None:
+        require_dir(args.directory, "DIR")
+    writable_dir(args.out, "--out")
     r = reproduce(args.directory, args.out)
     out = sys.stdout
     out.write(f"labels: {r['labels']['n']} (synthetic, reference rater)\n")

@@ -6,15 +6,13 @@ import argparse
 import logging
 import secrets
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from app.settings import Settings, get_settings
-from app.storage.db import make_engine, make_sessionmaker
-from app.storage.migrate import upgrade_database
-from app.study.motion_sources import StudySourceError
-from app.study.seeding import seed_study
-from app.study.study_file import StudyFileError, load_study
-from stimuli.errors import StimuliError
+from app.commands.checks import CommandError
+from app.commands.invocation import program
+
+if TYPE_CHECKING:
+    from app.settings import Settings
 
 logger = logging.getLogger(__name__)
 
@@ -40,35 +38,64 @@ def register(subparsers: Any) -> None:
 def _accounts_hint(settings: Settings) -> str:
     """How to get into the dashboard: nothing when an account exists; in development a demo
     account with a random password printed once; otherwise the create-user command."""
-    from sqlalchemy import func, select
+    from sqlalchemy import select
 
     from app.experimenter.auth import create_experimenter
+    from app.storage.db import make_engine, make_sessionmaker
     from app.storage.models import Experimenter
 
+    cli = program()
     engine = make_engine(settings)
     try:
         with make_sessionmaker(engine)() as session:
-            if session.scalar(select(func.count()).select_from(Experimenter)):
-                return ""
+            names = list(session.scalars(select(Experimenter.username).order_by(Experimenter.id)))
+            if names:
+                return (
+                    f"Dashboard accounts: {', '.join(names)} (forgot a password? "
+                    f"{cli} create-user {names[0]} --reset)\n"
+                )
             if settings.environment == "development":
                 password = secrets.token_urlsafe(12)
                 create_experimenter(session, "demo", password)
                 return (
                     "Created the development account 'demo' with password "
-                    f"{password!r} (shown once; development only)\n"
+                    f"{password!r} (shown once; development only; a new one: "
+                    f"{cli} create-user demo --reset)\n"
                 )
     finally:
         engine.dispose()
-    return "No experimenter account yet: create one with  transition-study create-user NAME\n"
+    return f"No experimenter account yet: create one with  {cli} create-user NAME\n"
+
+
+def links(base: str, study_id: str, test_id: str) -> str:
+    """The participant links ``run`` prints: the Prolific one as the template to paste into
+    Prolific (its ``{{%...%}}`` placeholders are Prolific's and do not open as they are)
+    and a working test link with made-up ids beside it."""
+    start = f"{base}/s/{study_id}/start"
+    prolific = "PROLIFIC_PID={{%PROLIFIC_PID%}}&STUDY_ID={{%STUDY_ID%}}&SESSION_ID={{%SESSION_ID%}}"
+    test = f"PROLIFIC_PID=TEST-{test_id}&STUDY_ID=TEST&SESSION_ID=TEST-{test_id}"
+    return (
+        f"Participant link:  {start}?participant=YOUR-LABEL\n"
+        f"Prolific template (paste into Prolific's study URL; it does not open as is):\n"
+        f"                   {start}?{prolific}\n"
+        f"Prolific test link (made-up ids; counts as a participant): {start}?{test}\n"
+        f"Anonymous link:    {start}\n"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
+    from sqlalchemy.engine import make_url
+
+    from app.settings import get_settings
+    from app.storage.db import make_engine, make_sessionmaker
+    from app.storage.migrate import upgrade_database
+    from app.study.motion_sources import StudySourceError
+    from app.study.seeding import seed_study
+    from app.study.study_file import load_study
+    from stimuli.errors import StimuliError
+
     settings = get_settings()
-    try:
-        config = load_study(settings.study_file)
-    except StudyFileError as exc:
-        sys.stderr.write(f"transition-study run: {exc}\n")
-        return 2
+    config = load_study(settings.study_file)
     upgrade_database(settings)
     if not args.no_seed:
         engine = make_engine(settings)
@@ -76,27 +103,23 @@ def run(args: argparse.Namespace) -> int:
             with make_sessionmaker(engine)() as session:
                 _, created = seed_study(session, settings, config, source_path=settings.study_file)
         except (ImportError, AttributeError, NotImplementedError) as exc:
-            sys.stderr.write(
-                "transition-study run: the motion library cannot build the demo clips yet "
-                f"({exc}); seed later or run with --no-seed\n"
-            )
-            return 2
+            raise CommandError(
+                "the motion library cannot build the demo clips yet "
+                f"({exc}); seed later or run with --no-seed"
+            ) from exc
         except (StudySourceError, StimuliError) as exc:
-            sys.stderr.write(f"transition-study run: cannot make the study's clips: {exc}\n")
-            return 2
+            raise CommandError(f"cannot make the study's clips: {exc}") from exc
         finally:
             engine.dispose()
         if created:
             logger.info("seeded study %r with generated clips", config.id)
     base = f"http://{args.host}:{args.port}"
     sys.stdout.write(
-        f"\nParticipant link:  {base}/s/{config.id}/start?participant=YOUR-LABEL\n"
-        f"Prolific link:     {base}/s/{config.id}/start?PROLIFIC_PID={{{{%PROLIFIC_PID%}}}}"
-        "&STUDY_ID={{%STUDY_ID%}}&SESSION_ID={{%SESSION_ID%}}\n"
-        f"Anonymous link:    {base}/s/{config.id}/start\n"
+        f"\n{links(base, config.id, secrets.token_hex(4))}"
         f"Experimenter dashboard: {base}/dashboard\n"
         f"{_accounts_hint(settings)}"
-        f"Export from the command line: transition-study export out/ --study {config.id}\n\n"
+        f"Database: {make_url(settings.database_url).render_as_string(hide_password=True)}\n"
+        f"Export from the command line: {program()} export out/ --study {config.id}\n\n"
     )
     sys.stdout.flush()
     import uvicorn

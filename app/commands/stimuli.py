@@ -6,14 +6,12 @@ import argparse
 import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from stimuli.activity import trim_idle
-from stimuli.bvh import load_bvh
-from stimuli.clips import Blend
-from stimuli.motion import Motion
-from stimuli.resample import resample
-from stimuli.stimulus_pairs import instruction_examples, stimulus_pair, write_stimulus_set
-from stimuli.weights import resolve_weights
+from app.commands.checks import require_file, writable_dir
+
+if TYPE_CHECKING:
+    from stimuli.motion import Motion
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -31,10 +29,30 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
             "provenance, code version)."
         ),
     )
-    p.add_argument("motion", type=Path, metavar="MOTION.bvh")
-    p.add_argument("b", type=Path, nargs="?", default=None, metavar="B.bvh")
-    p.add_argument("--weights-a", default="original", metavar="original|optimized|FILE")
-    p.add_argument("--weights-b", default="optimized", metavar="original|optimized|FILE")
+    p.add_argument(
+        "motion", type=Path, metavar="MOTION.bvh", help="motion A (each transition starts here)"
+    )
+    p.add_argument(
+        "b",
+        type=Path,
+        nargs="?",
+        default=None,
+        metavar="B.bvh",
+        help="motion B (each transition ends here; default: MOTION itself)",
+    )
+    p.add_argument(
+        "--weights-a",
+        default="original",
+        metavar="original|optimized|FILE",
+        help="the first weight set of the pair: a built-in name or a fitted .toml/.json file "
+        "(default original, Lee et al.)",
+    )
+    p.add_argument(
+        "--weights-b",
+        default="optimized",
+        metavar="original|optimized|FILE",
+        help="the second weight set of the pair (default optimized, the paper's Table 1)",
+    )
     p.add_argument(
         "--walk",
         type=Path,
@@ -70,17 +88,36 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         default="ease-in-out",
         help="weight curve of the cross-fade (default ease-in-out)",
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        metavar="DIR",
+        help="folder for the clips (BVH and player JSON) and manifest.json (created if absent)",
+    )
     p.set_defaults(handler=run)
 
 
 def _load(path: Path) -> Motion:
+    from stimuli.bvh import load_bvh
+    from stimuli.resample import resample
+
     m = load_bvh(path)
     return m if math.isclose(m.fps, 30.0) else resample(m, fps=30.0)
 
 
 def run(args: argparse.Namespace) -> int:
     """Make and write the stimulus set."""
+    from stimuli.activity import trim_idle
+    from stimuli.clips import Blend
+    from stimuli.stimulus_pairs import instruction_examples, stimulus_pair, write_stimulus_set
+    from stimuli.weights import resolve_weights
+
+    require_file(args.motion, "MOTION.bvh")
+    for what, path in (("B.bvh", args.b), ("--walk", args.walk)):
+        if path is not None:
+            require_file(path, what)
+    writable_dir(args.out, "--out")
     wa, wb = resolve_weights(args.weights_a), resolve_weights(args.weights_b)
     if wa.name == wb.name:
         wb = type(wb)(name=f"{wb.name}-b", weights=wb.weights, nu=wb.nu, provenance=wb.provenance)

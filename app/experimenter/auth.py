@@ -22,7 +22,7 @@ from fastapi.responses import RedirectResponse, Response
 from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 
-from app.errors import AppError, ForbiddenError, InvalidResponseError, _app_error
+from app.errors import AppError, ForbiddenError, InvalidResponseError, NotFoundError, _app_error
 from app.participant.deps import SessionDep, SettingsDep, raw_token
 from app.security import keyed_hash, same_hash
 from app.settings import Settings
@@ -99,6 +99,33 @@ def create_experimenter(session: Session, username: str, password: str) -> Exper
         raise InvalidResponseError(f"there is already a user {username!r}", slug="user-exists")
     user = Experimenter(username=username, password_hash=hash_password(password))
     session.add(user)
+    session.commit()
+    return user
+
+
+def set_password(session: Session, username: str, password: str) -> Experimenter:
+    """Give an existing account a known new password (``create-user --reset``; committed):
+    its login sessions end, its failed-login locks and any pending setup link are dropped.
+    Refuses a short password or an unknown name."""
+    check_password_strength(password)
+    user = session.scalars(select(Experimenter).where(Experimenter.username == username)).first()
+    if user is None:
+        names = list(session.scalars(select(Experimenter.username).order_by(Experimenter.username)))
+        raise NotFoundError(
+            f"there is no user {username!r} (existing: {', '.join(names) or 'none'})",
+            slug="no-such-user",
+        )
+    user.password_hash = hash_password(password)
+    user.setup_token_hash = None
+    user.setup_expires_at = None
+    session.execute(
+        delete(ExperimenterSession).where(ExperimenterSession.experimenter_id == user.id)
+    )
+    session.execute(
+        delete(LoginThrottle).where(
+            LoginThrottle.key.startswith(f"{username.lower()[:64]}|", autoescape=True)
+        )
+    )
     session.commit()
     return user
 

@@ -35,7 +35,7 @@ def _readme(study_id: str, title: str, names: list[str], include_pilot: bool) ->
         "|---|---|",
     ]
     meaning = {
-        "responses.csv": "one row per answered item (SPEC §6), CSV",
+        "responses.csv": "one row per answered item, CSV (columns: see codebook.md)",
         "responses.json": "the same records as JSON",
         "participants.csv": "one row per participant, CSV",
         "participants.json": "the same records as JSON",

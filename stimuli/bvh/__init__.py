@@ -71,7 +71,7 @@ def _read_source(source: str | os.PathLike[str]) -> tuple[str, str, str]:
         except (OSError, ValueError) as exc:  # ValueError: a NUL in the path
             reason = getattr(exc, "strerror", None) or str(exc)
             raise BvhError(
-                f"cannot read the file ({reason}); text to parse must start with 'HIERARCHY'",
+                f"cannot read the file ({reason})",
                 path=label,
             ) from exc
         nul = data.find(b"\x00")

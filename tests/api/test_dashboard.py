@@ -345,14 +345,49 @@ def test_create_user_command_reads_the_password_from_stdin(
     get_settings.cache_clear()
     try:
         monkeypatch.setattr("sys.stdin", io.StringIO("short\n"))
-        assert cli_main(["create-user", "bob", "--password-stdin"]) == 2
+        assert cli_main(["create-user", "bob", "--password-stdin"]) == 1
         assert "at least 10" in capsys.readouterr().err
         monkeypatch.setattr("sys.stdin", io.StringIO(PASSWORD + "\n"))
         assert cli_main(["create-user", "bob", "--password-stdin"]) == 0
         monkeypatch.setattr("sys.stdin", io.StringIO(PASSWORD + "\n"))
-        assert cli_main(["create-user", "bob", "--password-stdin"]) == 2
-        assert "already a user" in capsys.readouterr().err
+        assert cli_main(["create-user", "bob", "--password-stdin"]) == 1
+        err = capsys.readouterr().err
+        assert "already a user" in err
+        assert "--reset" in err
+        assert err.count("\n") == 1
     finally:
         get_settings.cache_clear()
     with app_client(seeded) as http:
         assert login_form(http, "bob", PASSWORD).status_code == 303
+
+
+def test_create_user_reset_sets_a_new_password(
+    seeded: Settings,
+    monkeypatch: pytest.MonkeyPatch,
+    app_client: Callable[[Settings], TestClient],
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """`create-user NAME --reset` replaces the password (the old one stops working) and
+    refuses an unknown name in one line."""
+    monkeypatch.setenv("TS_DATABASE_URL", seeded.database_url)
+    monkeypatch.setenv("TS_DATA_DIR", str(seeded.data_dir))
+    monkeypatch.setenv("TS_SECRET_KEY", seeded.secret_key.get_secret_value())
+    monkeypatch.setenv("TS_ENVIRONMENT", "test")
+    new_password = "a-new-password-2026"
+    get_settings.cache_clear()
+    try:
+        monkeypatch.setattr("sys.stdin", io.StringIO(PASSWORD + "\n"))
+        assert cli_main(["create-user", "carol", "--password-stdin"]) == 0
+        monkeypatch.setattr("sys.stdin", io.StringIO(new_password + "\n"))
+        assert cli_main(["create-user", "carol", "--reset", "--password-stdin"]) == 0
+        assert "new password for experimenter 'carol'" in capsys.readouterr().out
+        monkeypatch.setattr("sys.stdin", io.StringIO(new_password + "\n"))
+        assert cli_main(["create-user", "nobody", "--reset", "--password-stdin"]) == 1
+        err = capsys.readouterr().err
+        assert "there is no user 'nobody'" in err
+        assert err.count("\n") == 1
+    finally:
+        get_settings.cache_clear()
+    with app_client(seeded) as http:
+        assert login_form(http, "carol", PASSWORD).status_code != 303
+        assert login_form(http, "carol", new_password).status_code == 303

@@ -139,3 +139,33 @@ def test_csv_cells_that_a_spreadsheet_would_run_are_defused(
     rows = list(csv.DictReader(text.splitlines()))
     agents = [v for r in rows for k, v in r.items() if "user_agent" in k and v]
     assert agents == ['\'=HYPERLINK("http://example.org","x")']
+
+
+def test_export_prints_how_many_participants_and_responses(
+    seeded: Settings,
+    bot: Callable[[], Any],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    done = bot()
+    done.start(participant="finished-label")
+    done.advance_to("done")
+    half = bot()
+    half.start(participant="halfway-label")
+    half.advance_to("clip_2")
+    monkeypatch.setenv("TS_DATABASE_URL", seeded.database_url)
+    monkeypatch.setenv("TS_SECRET_KEY", seeded.secret_key.get_secret_value())
+    monkeypatch.setenv("TS_DATA_DIR", str(seeded.data_dir))
+    get_settings.cache_clear()
+    try:
+        assert main(["export", str(tmp_path / "out")]) == 0
+    finally:
+        get_settings.cache_clear()
+    out = capsys.readouterr().out
+    rows = _csv(tmp_path / "out" / "responses.csv")
+    assert (
+        "study demo: 2 participants (1 completed / 1 in progress / 0 abandoned / 0 excluded), "
+        f"{len(rows)} responses\n"
+    ) in out
+    assert len(rows) > 0

@@ -27,12 +27,12 @@ def test_analyze_prints_tables_and_writes_report(tmp_path: Path, capsys) -> None
     assert '"realistic"' in js.read_text(encoding="utf-8")
 
 
-def test_bad_table_is_one_line_and_exit_2(tmp_path: Path, capsys) -> None:
+def test_bad_table_is_one_line_and_exit_1(tmp_path: Path, capsys) -> None:
     csv = tmp_path / "responses.csv"
     df = analysis.simulate_responses(26, seed=3)
     df.loc[0, "rating"] = 5
     df.to_csv(csv, index=False)
-    assert main(["analyze", str(csv)]) == 2
+    assert main(["analyze", str(csv)]) == 1
     err = capsys.readouterr().err
     assert err.startswith("transition-study analyze: error:")
     assert err.count("\n") == 1
@@ -40,7 +40,7 @@ def test_bad_table_is_one_line_and_exit_2(tmp_path: Path, capsys) -> None:
 
 
 def test_missing_file_is_a_clear_error(tmp_path: Path, capsys) -> None:
-    assert main(["analyze", str(tmp_path / "nope.csv")]) == 2
+    assert main(["analyze", str(tmp_path / "nope.csv")]) == 1
     assert "nope.csv" in capsys.readouterr().err
 
 

@@ -1,4 +1,4 @@
-"""``transition-study cost-matrix`` and ``demo``: output, PNG, and one-line errors (exit 2)."""
+"""``transition-study cost-matrix`` and ``demo``: output, PNG, and one-line errors (exit 1)."""
 
 from __future__ import annotations
 
@@ -44,7 +44,10 @@ def test_cost_matrix_one_clip(
     a_path, _ = clips
     png = tmp_path / "d.png"
     status, out, err = _run(
-        ["cost-matrix", str(a_path), "--png", str(png), "--context", "1", "--min-gap", "0.5"],
+        [
+            *("cost-matrix", str(a_path), "--png", str(png), "--raw"),
+            *("--context", "1", "--min-gap", "0.5"),
+        ],
         capsys,
     )
     assert status == 0, err
@@ -75,7 +78,11 @@ def test_cost_matrix_one_clip(
     assert px.min() == 0
     assert px.max() == 255
     assert (np.diag(px) == 0).all()  # zero cost on the diagonal
-    assert f"png: {png} (150 x 150 px; rows = frames i of A, columns = frames j of B" in out
+    assert (
+        f"png: {png} (150 x 150 px; rows = frames i of A from 0, columns = frames j of B from 0"
+        in out
+    )
+    assert "idle trimming of A: " in out
 
 
 def test_cost_matrix_two_clips_options(
@@ -86,7 +93,7 @@ def test_cost_matrix_two_clips_options(
     wfile = weights.save(tmp_path / "w.toml")
     png = tmp_path / "ab.png"
     args = ["cost-matrix", str(a_path), str(b_path), "--weights", str(wfile), "--raw-global"]
-    args += ["--context", "1", "--png", str(png), "--mark", "--minima", "3"]
+    args += ["--context", "1", "--png", str(png), "--raw", "--mark", "--minima", "3"]
     status, out, err = _run(args, capsys)
     assert status == 0, err
     assert "B: b from" in out
@@ -142,7 +149,7 @@ def test_errors_are_one_line_exit_2(
     else:
         path = clips[0]
     status, _, err = _run(["cost-matrix", str(path), *extra], capsys)
-    assert status == 2
+    assert status == 1
     assert err.startswith("transition-study cost-matrix: error: ")
     assert err.count("\n") == 1
     assert "Traceback" not in err
@@ -155,7 +162,7 @@ def test_no_admissible_still_writes_the_png(
     png = tmp_path / "short.png"
     args = ["cost-matrix", str(clips[0]), "--png", str(png), "--context", "5.5"]
     status, out, err = _run(args, capsys)
-    assert status == 2
+    assert status == 1
     assert "no admissible transition" in err
     assert png.exists()
     assert "png:" in out
@@ -191,8 +198,14 @@ def test_help_is_complete(capsys: pytest.CaptureFixture[str]) -> None:
         "--min-gap",
         "--minima",
         "--mark",
+        "--raw",
+        "--trim-idle",
+        "--no-trim-idle",
+        "exit status: 0 done; 1 bad data",
     ):
         assert option in text, option
+    assert "velocities per frame" in " ".join(text.split())
+    assert "per second" not in text
     with pytest.raises(SystemExit):
         main(["demo", "--help"])
     text = capsys.readouterr().out
@@ -203,7 +216,10 @@ def test_help_is_complete(capsys: pytest.CaptureFixture[str]) -> None:
 def test_demo(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     png = tmp_path / "demo.png"
     status, out, err = _run(
-        ["demo", "--kind", "walk", "--duration", "8", "--png", str(png), "--weights", "original"],
+        [
+            *("demo", "--kind", "walk", "--duration", "8", "--png", str(png), "--raw"),
+            *("--weights", "original"),
+        ],
         capsys,
     )
     assert status == 0, err
@@ -211,3 +227,96 @@ def test_demo(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert "240 frames at 30 fps (8.00 s)" in out
     assert "optimal transition (3 s of context before i and from j, |i - j| >= 1 s):" in out
     assert _png(png).size == (240, 240)
+
+
+@pytest.fixture(scope="module")
+def still_start(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A BVH (metres, 30 fps) that stands still for 3 s, then moves for 6 s."""
+    moving = REF.random_motion(180, 23, name="still")
+    frozen_t = np.repeat(moving.translations[:1], 90, axis=0)
+    frozen_r = np.repeat(moving.rotations[:1], 90, axis=0)
+    m = type(moving)(
+        moving.skeleton,
+        np.concatenate([frozen_t, moving.translations]),
+        np.concatenate([frozen_r, moving.rotations]),
+        moving.fps,
+        name="still",
+    )
+    path = tmp_path_factory.mktemp("still") / "still.bvh"
+    stimuli.save_bvh(m, path)
+    return path
+
+
+def test_trim_idle_is_on_by_default_and_printed(
+    still_start: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The still start is cut before the search (like `reproduce`) and the transition is
+    printed in the clip's own frame numbers; --no-trim-idle searches the whole clip."""
+    status, out, err = _run(["cost-matrix", str(still_start), "--context", "1"], capsys)
+    assert status == 0, err
+    m = re.search(r"idle trimming of A: frames (\d+)-(\d+) of 270 kept", out)
+    assert m is not None, out
+    first = int(m.group(1))
+    assert 60 <= first <= 95
+    assert f"cost matrix: {int(m.group(2)) - first + 1} x " in out
+    found = re.search(r"still frame (\d+) \(.*\) -> still frame (\d+) ", out)
+    assert found is not None, out
+    assert int(found.group(1)) >= first + 30 and int(found.group(2)) >= first
+    status, out, err = _run(
+        ["cost-matrix", str(still_start), "--context", "1", "--no-trim-idle"], capsys
+    )
+    assert status == 0, err
+    assert "idle trimming: off (--no-trim-idle)" in out
+    assert "cost matrix: 270 x 270" in out
+
+
+def test_png_is_a_labelled_figure_by_default(
+    still_start: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    png = tmp_path / "fig.png"
+    args = ["cost-matrix", str(still_start), "--context", "1", "--png", str(png), "--minima", "2"]
+    status, out, err = _run(args, capsys)
+    assert status == 0, err
+    assert f"png: {png} (figure with frame and seconds axes, colour bar in cost units" in out
+    img = _png(png)
+    assert img.size == (760, 640)  # the figure's 7.6 x 6.4 in at 100 dpi, not one px per cell
+    px = np.asarray(img.convert("RGB")).astype(int)
+    red = (px[..., 0] > 180) & (px[..., 1] < 80) & (px[..., 2] < 110)
+    assert red.sum() > 20  # the marked transition
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["--png", "no-such-dir/x.png"], r"cannot write --png '.*no-such-dir/x\.png': the folder"),
+        (["--png", "."], r"--png '\.' is a folder"),
+    ],
+)
+def test_unwritable_png_is_refused_before_the_work(
+    clips: tuple[Path, Path],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    extra: list[str],
+    match: str,
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    status, out, err = _run(["cost-matrix", str(clips[0]), *extra], capsys)
+    assert status == 1
+    assert out == ""  # nothing loaded or computed
+    assert err.count("\n") == 1
+    assert re.search(match, err), err
+    status, out, err = _run(["demo", *extra], capsys)
+    assert (status, out) == (1, "")
+    assert re.search(match, err), err
+
+
+def test_missing_bvh_is_one_short_message(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    status, _, err = _run(["cost-matrix", str(tmp_path / "nope.bvh")], capsys)
+    assert status == 1
+    assert (
+        err
+        == f"transition-study cost-matrix: error: A.bvh '{tmp_path / 'nope.bvh'}' does not exist\n"
+    )

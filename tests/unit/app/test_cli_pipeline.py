@@ -124,14 +124,14 @@ def test_reproduce_on_a_folder(lib: Path, tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     "argv",
     [
-        ["propose-labels", "/nonexistent-dir"],
+        ["propose-labels", "/nonexistent-dir", "--out", "l.csv"],
         ["fit", "/nonexistent-dir", "x.csv", "--out", "w.toml"],
         ["stimuli", "/nonexistent.bvh", "--out", "o"],
         ["reproduce", "/nonexistent-dir", "--out", "o"],
     ],
 )
-def test_errors_exit_2_with_one_line(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(argv) == 2
+def test_errors_exit_1_with_one_line(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(argv) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
     assert "error:" in err[0]
@@ -142,7 +142,7 @@ def test_bad_labels_file_is_one_line(
 ) -> None:
     bad = tmp_path / "bad.csv"
     bad.write_text("clip_a,frame_i,clip_b,frame_j,label\nnope,1,nope,2,good\n", encoding="utf-8")
-    assert main(["fit", str(lib), str(bad), "--out", str(tmp_path / "w.toml")]) == 2
+    assert main(["fit", str(lib), str(bad), "--out", str(tmp_path / "w.toml")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
     assert "unknown clip 'nope'" in err[0]

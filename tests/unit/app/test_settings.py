@@ -1,16 +1,23 @@
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 from pydantic import SecretStr, ValidationError
 
 from app.settings import PACKAGED_DEMO_STUDY, Settings
 
 
-def test_defaults_work_without_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_defaults_work_without_environment(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """The default database and data folder are the checkout's var/, from any directory."""
     for name in ("TS_DATABASE_URL", "TS_SECRET_KEY", "TS_ENVIRONMENT", "TS_STUDY_FILE"):
         monkeypatch.delenv(name, raising=False)
+    monkeypatch.delenv("TS_DATA_DIR", raising=False)
+    monkeypatch.chdir(tmp_path)
     s = Settings(_env_file=None)  # type: ignore[call-arg]
-    assert s.database_url == "sqlite:///var/transition-study.db"
+    checkout = Path(__file__).resolve().parents[3]
+    assert s.database_url == f"sqlite:///{checkout / 'var' / 'transition-study.db'}"
+    assert s.data_dir == checkout / "var"
     assert s.study_file == PACKAGED_DEMO_STUDY
     assert s.study_file.exists()
     assert s.stimuli_dir.parts[-2:] == ("var", "stimuli")
