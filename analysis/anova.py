@@ -222,7 +222,8 @@ def _stratum(
             "at least one cell needs two or more observations"
         )
     resid = _cell_residuals(y, ids, n_cells)
-    sse = float(np.sum(resid * resid))
+    total = float(np.sum(y * y))
+    sse = _exact_zero(float(np.sum(resid * resid)), total)
 
     def fit(ts: Sequence[Term]) -> FloatArray:
         if not ts:
@@ -242,8 +243,19 @@ def _stratum(
             base = [t for t in model if not set(term) <= set(t)]
             diff = fit([*base, term]) - fit(base)
         df = int(np.prod([coded[name].shape[1] for name in term])) if term else 1
-        out.append((term, float(np.sum(diff * diff)), df))
+        out.append((term, _exact_zero(float(np.sum(diff * diff)), total), df))
     return _StratumResult(terms=tuple(out), sse=sse, df_error=df_error, residuals=resid)
+
+
+ZERO_SS_TOLERANCE = 1e-12
+"""A sum of squares at most this fraction of its stratum's total (centred) sum of squares is
+rounding noise of an effect that is exactly zero (e.g. 4.93e-32 against 10): it is set to 0, so
+F is 0 and p is 1 instead of figures like 3.38e-32."""
+
+
+def _exact_zero(ss: float, total: float) -> float:
+    """``ss``, or 0.0 when it is below :data:`ZERO_SS_TOLERANCE` of ``total``."""
+    return 0.0 if ss <= ZERO_SS_TOLERANCE * total else ss
 
 
 def _numeric_dv(data: pd.DataFrame, dv: str) -> FloatArray:

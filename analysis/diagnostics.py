@@ -18,6 +18,7 @@ import pandas as pd
 from scipy import stats
 
 from analysis.descriptives import item_long, item_wide
+from analysis.display import display_table
 from analysis.nonparametric import TestResult
 from analysis.schema import ORDERS
 
@@ -80,16 +81,15 @@ class Diagnostics:
         """Plain-text tables."""
         return (
             f"Diagnostics for {self.item!r}\n"
-            + self.tests.to_string(index=False, float_format=lambda x: f"{x:.4g}")
+            + display_table(self.tests, undefined=("statistic", "p")).to_string(index=False)
             + "\n"
             + self.floor_ceiling.to_string(index=False)
         )
 
     def to_html(self) -> str:
         """HTML tables."""
-        return self.tests.to_html(index=False, float_format=lambda x: f"{x:.4g}") + (
-            self.floor_ceiling.to_html(index=False)
-        )
+        tests = display_table(self.tests, undefined=("statistic", "p"))
+        return tests.to_html(index=False) + display_table(self.floor_ceiling).to_html(index=False)
 
     def __str__(self) -> str:
         return self.summary()

@@ -29,6 +29,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from scipy import stats
 
+from analysis.display import display_table, number
 from analysis.errors import AnalysisError
 from analysis.schema import COST_FUNCTIONS, ORDERS
 from analysis.study import PAPER_PUBLISHED, StudyAnalysis, analyze
@@ -259,9 +260,12 @@ def _likert_plot(result: StudyAnalysis) -> Figure:
         ax.barh(y, pct[:, k], left=left, color=_LIKERT[k], edgecolor="white", label=str(k))
         left = left + pct[:, k]
     ax.axvline(0, color="black", linewidth=0.8)
+    ax.set_xlim(-100, 100)  # a row spans 100 %, so every bar stays inside
+    ticks = [-100, -50, 0, 50, 100]
+    ax.set_xticks(ticks, [f"{abs(t)}" for t in ticks])
     ax.set_yticks(y, labels)
     ax.invert_yaxis()
-    ax.set_xlabel("% of responses (left of 0: below midpoint 2; right: above)")
+    ax.set_xlabel("% of responses (left of 0: below the midpoint 2; right: above)")
     ax.legend(
         title="rating", ncols=5, fontsize="small", loc="upper center", bbox_to_anchor=(0.5, -0.14)
     )
@@ -296,8 +300,14 @@ def figures(result: StudyAnalysis) -> dict[str, str]:
 # --- HTML --------------------------------------------------------------------------------------
 
 
+UNDEFINED_WITHOUT_VARIANCE = ("F", "p", "p_holm", "p_gg", "t", "statistic")
+"""Columns whose NaN means the statistic is undefined because the data do not vary."""
+
+
 def _html_table(df: pd.DataFrame, digits: str = "{:.4g}") -> str:
-    return df.to_html(index=False, na_rep="", float_format=digits.format, border=0)
+    spec = digits.removeprefix("{:").removesuffix("}")
+    shown = display_table(df, undefined=UNDEFINED_WITHOUT_VARIANCE, spec=spec)
+    return shown.to_html(index=False, border=0)
 
 
 def _environment() -> jinja2.Environment:
@@ -310,8 +320,11 @@ def _environment() -> jinja2.Environment:
     )
 
 
-def render_html(result: StudyAnalysis, *, source: str = "") -> str:
-    """The self-contained HTML report of a finished analysis."""
+def render_html(
+    result: StudyAnalysis, *, source: str = "", back_link: tuple[str, str] | None = None
+) -> str:
+    """The self-contained HTML report of a finished analysis; ``back_link`` = ``(url, text)``
+    puts a link at the top (the dashboard's way back)."""
     p = result.primary
     paper = result.paper[p]
     paper_cost = paper.effect("cost_function")
@@ -330,7 +343,7 @@ def render_html(result: StudyAnalysis, *, source: str = "") -> str:
                 "paper": f"{pub['mean']:.2f} ({pub['sd']:.2f})",
                 "here": "—" if row is None else f"{row['mean']:.2f} ({row['sd']:.2f})",
                 "ci": "—" if row is None else f"[{row['ci_low']:.2f}, {row['ci_high']:.2f}]",
-                "p": "—" if row is None else f"{row['p']:.4g}",
+                "p": "—" if row is None else number(row["p"]),
             }
         )
     context = {
@@ -341,11 +354,12 @@ def render_html(result: StudyAnalysis, *, source: str = "") -> str:
         "figs": figures(result),
         "t": _html_table,
         "table2": table2,
-        "paper_f": f"{float(paper_cost['F']):.3f}",
-        "paper_ms": f"{float(paper_cost['ms']):.3f}",
-        "paper_p": f"{float(paper_cost['p']):.4g}",
+        "paper_f": number(float(paper_cost["F"]), ".3f"),
+        "paper_ms": number(float(paper_cost["ms"]), ".3f"),
+        "paper_p": number(float(paper_cost["p"]), ".4g"),
         "paper_df2": int(paper_cost["df2"]),
         "paper_check": checks,
+        "back_link": back_link,
     }
     return _environment().get_template("report.html.j2").render(**context)
 
@@ -359,6 +373,7 @@ def render_report(
     primary: str | None = None,
     drop_incomplete: bool = False,
     source: str = "",
+    back_link: tuple[str, str] | None = None,
 ) -> ReportFiles:
     """Analyse a responses table and write the HTML report (and optionally the JSON).
 
@@ -375,6 +390,8 @@ def render_report(
         Passed to :func:`analysis.analyze`.
     source : str
         Description of the input (e.g. the CSV path), shown in the report.
+    back_link : (url, text), optional
+        A link shown at the top of the page (the dashboard passes its study page).
 
     Returns
     -------
@@ -386,7 +403,7 @@ def render_report(
         Invalid responses or options, or an output file that cannot be written.
     """
     result = _analysis(responses, items, primary, drop_incomplete)
-    html = render_html(result, source=source)
+    html = render_html(result, source=source, back_link=back_link)
     out = Path(html_path)
     jpath = Path(json_path) if json_path is not None else None
     try:

@@ -21,6 +21,7 @@ from scipy import stats
 from analysis.anova import anova
 from analysis.descriptives import Descriptives, descriptives, item_long, item_wide, rating_items
 from analysis.diagnostics import Diagnostics, diagnostics
+from analysis.display import display_table, effect_rows
 from analysis.effects import paired_effect, partial_eta_squared_ci
 from analysis.errors import AnalysisError
 from analysis.multiplicity import holm
@@ -105,14 +106,15 @@ class ItemAnova:
             f"{self.label}\nitem {self.item!r}: {self.n_participants} participants ({groups}), "
             f"{self.n_observations} ratings, Type {self.ss_type} sums of squares"
         )
-        body = self.table.to_string(index=False, float_format=lambda x: f"{x:.4g}", na_rep="")
-        return f"{head}\n{body}"
+        return f"{head}\n{self._display().to_string(index=False)}"
+
+    def _display(self) -> pd.DataFrame:
+        """The table as text: "no variance" for F and p of an effect whose F is 0/0."""
+        return display_table(self.table, undefined=("F", "p", "p_gg"), rows=effect_rows(self.table))
 
     def to_html(self) -> str:
         """An HTML table with its caption."""
-        return self.table.to_html(
-            index=False, float_format=lambda x: f"{x:.4g}", na_rep="", classes="anova"
-        )
+        return self._display().to_html(index=False, classes="anova")
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready content."""
@@ -284,7 +286,9 @@ class StudyAnalysis:
             "order between participants; ratings 0..4.",
             "",
             "Direct comparisons (Table 2; optimized vs original, 0..4, midpoint 2):",
-            self.descriptives.comparisons.to_string(index=False, float_format=lambda x: f"{x:.3g}"),
+            display_table(
+                self.descriptives.comparisons, undefined=("t", "p"), spec=".3g"
+            ).to_string(index=False),
             "Paper: looks better 2.73 (1.00), more natural 2.69 (0.84).",
             "",
             self.mixed[self.primary].summary(),
@@ -294,7 +298,7 @@ class StudyAnalysis:
             f"F = 6.39 on 1 df gives {chk}, i.e. not < 0.01.",
             "",
             "Holm-adjusted p-values over items (mixed ANOVA):",
-            self.multiplicity.to_string(index=False, float_format=lambda x: f"{x:.4g}"),
+            display_table(self.multiplicity, undefined=("p", "p_holm")).to_string(index=False),
         ]
         if self.mixed_model is not None:
             fixed = self.mixed_model[self.mixed_model.item_id == self.primary]

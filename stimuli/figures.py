@@ -177,3 +177,48 @@ def figure_png(fig: Figure) -> bytes:
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png")
     return buffer.getvalue()
+
+
+def deviation_histogram(counts: dict[int, int], *, title: str) -> Figure:
+    """Bars of how many left-out labels moved the optimum by each deviation (frames).
+
+    One bar per deviation value that occurred, evenly spaced and labelled with its value, so
+    0 and 1 never overlap however far the largest deviation is.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    xs = sorted(counts)
+    fig = Figure(figsize=(5.0, 3.0), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    positions = list(range(len(xs)))
+    ax.bar(positions, [counts[x] for x in xs], color="#4c72b0")
+    ax.set_xticks(positions, [str(x) for x in xs])
+    ax.set_xlabel("deviation from the full fit's optimum (frames)")
+    ax.set_ylabel("labels left out")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def nu_sweep_figure(rows: Sequence[dict[str, Any]], *, title: str) -> Figure:
+    """The globally optimal transition's frames ``i`` and ``j`` against ν (log axis)."""
+    import textwrap
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(5.5, 3.3), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    nus = [max(float(r["nu"]), 1e-3) for r in rows]
+    ax.plot(nus, [r["i"] for r in rows], "o-", label="i (frame of A)")
+    ax.plot(nus, [r["j"] for r in rows], "s-", label="j (frame of B)")
+    ax.set_xscale("log")
+    ax.set_xlabel("ν, weight of the velocity term (ν = 0 drawn at 0.001)")
+    ax.set_ylabel("frame of the optimal transition")
+    ax.legend(fontsize=8)
+    ax.set_title(textwrap.fill(title, 60, break_on_hyphens=False), fontsize=9)
+    fig.tight_layout()
+    return fig

@@ -35,6 +35,25 @@ from stimuli.weights import ORIGINAL, WeightSet
 
 FloatArray = npt.NDArray[np.float64]
 
+MIN_LABELS_PER_GROUP = 10
+"""The fewest labels per fitted role group (design-matrix column) a fit should rest on: the
+paper fit its 4 weighted groups from 42 labels (about 10 each). Below it :func:`fit_weights`
+still fits but says so in :attr:`FitResult.warning`, in its summary and in the weight file's
+provenance (``label_warning``): with fewer rows than that per unknown the weights mostly
+reflect which labels happened to be chosen."""
+
+
+def too_few_labels(n_labels: int, n_groups: int) -> str | None:
+    """The warning for a fit of ``n_labels`` labels over ``n_groups`` role groups, or None."""
+    needed = MIN_LABELS_PER_GROUP * n_groups
+    if n_labels >= needed:
+        return None
+    return (
+        f"only {n_labels} labels for {n_groups} weighted role groups; at least "
+        f"{MIN_LABELS_PER_GROUP} per group ({needed}) are needed for weights to be trusted "
+        "(the paper fit 4 groups from 42 labels)"
+    )
+
 
 @dataclass(frozen=True, slots=True, eq=False)
 class DesignMatrix:
@@ -194,6 +213,9 @@ class FitResult:
         ROC AUC of the fitted cost separating bad from good on the same labels.
     auc_original
         The same for the original (Lee et al.) weights, for comparison.
+    warning
+        Set when the fit rests on fewer than :data:`MIN_LABELS_PER_GROUP` labels per role
+        group (see :func:`too_few_labels`).
     """
 
     weights: WeightSet
@@ -203,6 +225,7 @@ class FitResult:
     design: DesignMatrix
     auc: float
     auc_original: float
+    warning: str | None = None
 
     def table(self) -> str:
         """A table like the paper's Table 1: groups with non-zero weight, then the zeroed."""
@@ -218,8 +241,10 @@ class FitResult:
         """Table, residual, separation (AUC) versus the original weights, rows used."""
         d = self.design
         n_bad = int(d.b.sum())
+        warning = [f"WARNING: {self.warning}"] if self.warning else []
         return "\n".join(
             [
+                *warning,
                 f"fitted weights {self.weights.name!r} (nu = {d.nu:g}, NNLS, "
                 f"{len(d.labels)} labels: {len(d.labels) - n_bad} good, {n_bad} bad)",
                 self.table(),
@@ -282,6 +307,7 @@ def fit_weights(
     normalised = {g: float(w / top) for g, w in zip(d.groups, w_fit, strict=True)}
     zeroed = tuple(g for g, w in zip(d.groups, w_fit, strict=True) if w == 0.0)
     n_bad = int(d.b.sum())
+    warning = too_few_labels(len(d.labels), len(d.groups))
     provenance: dict[str, object] = {
         "method": "nnls (Lawson-Hanson), symmetric by role group, normalised to max 1",
         "fitted_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
@@ -296,7 +322,11 @@ def fit_weights(
         "raw_weights": {g: float(w) for g, w in zip(d.groups, w_fit, strict=True)},
         "zeroed": list(zeroed),
         "missing_roles": _missing_by_clip(motions, d.labels, normalised),
+        "min_labels_per_group": MIN_LABELS_PER_GROUP,
+        "labels_per_group": round(len(d.labels) / max(len(d.groups), 1), 2),
     }
+    if warning is not None:
+        provenance["label_warning"] = warning
     weights = WeightSet(name=name, weights=normalised, nu=float(d.nu), provenance=provenance)
     bad = d.b > 0.5
     return FitResult(
@@ -307,6 +337,7 @@ def fit_weights(
         design=d,
         auc=roc_auc(d.cost(weights), bad),
         auc_original=roc_auc(d.cost(ORIGINAL), bad),
+        warning=warning,
     )
 
 

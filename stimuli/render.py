@@ -11,7 +11,7 @@ from __future__ import annotations
 import io
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -25,6 +25,7 @@ View = Literal["side", "front", "three_quarter"] | float
 
 _COLOURS = {"l": "#1f5fbf", "r": "#c8322d", "c": "#333333"}
 _AZIMUTH = {"side": 0.0, "three_quarter": 45.0, "front": 90.0}
+_TINT = "#fff3e0"  # background of the panels after a cut
 
 
 def _azimuth(view: View) -> float:
@@ -83,6 +84,30 @@ def _draw_pose(
     ax.scatter(u, y, s=7, color="black", alpha=alpha, zorder=4)  # type: ignore[attr-defined]
 
 
+def _legend(fig: Any, highlight_from: int | None) -> int:
+    """The colour key at the bottom of ``fig`` (limb sides, tinted panels); its rows."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles: list[Any] = [
+        Line2D([], [], color=_COLOURS["l"], lw=2.2, label="left side"),
+        Line2D([], [], color=_COLOURS["r"], lw=2.2, label="right side"),
+        Line2D([], [], color=_COLOURS["c"], lw=2.2, label="spine and head"),
+        Line2D([], [], color="black", lw=2.2, alpha=0.45, label="paler: farther from the viewer"),
+    ]
+    if highlight_from is not None:
+        handles.append(
+            Patch(
+                facecolor=_TINT,
+                edgecolor="#c9a66b",
+                label=f"tinted: after the cut (frame ≥ {highlight_from})",
+            )
+        )
+    columns = 3 if fig.get_figwidth() < 7.0 else len(handles)
+    fig.legend(handles=handles, loc="lower center", ncols=columns, fontsize=7, frameon=False)
+    return -(-len(handles) // columns)
+
+
 def render_frames(
     motion: Motion,
     frames: Sequence[int],
@@ -127,6 +152,30 @@ def render_frames(
         A frame index out of range, no frames, or an unknown view.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg  # lazy: keep `import stimuli` light
+
+    fig = frames_figure(
+        motion, frames, title=title, view=view, layout=layout, highlight_from=highlight_from
+    )
+    buffer = io.BytesIO()
+    fig.set_canvas(FigureCanvasAgg(fig))
+    fig.savefig(buffer, format="png")
+    data = buffer.getvalue()
+    if path is not None:
+        Path(path).write_bytes(data)
+    return data
+
+
+def frames_figure(
+    motion: Motion,
+    frames: Sequence[int],
+    *,
+    title: str | None = None,
+    view: View = "side",
+    layout: Literal["panels", "strip"] = "panels",
+    highlight_from: int | None = None,
+) -> Any:
+    """The matplotlib figure :func:`render_frames` saves (same arguments), with a colour key
+    at the bottom: limb sides, depth, and the tinted panels after a cut."""
     from matplotlib.figure import Figure
 
     chosen = _check_frames(motion, frames)
@@ -159,7 +208,7 @@ def render_frames(
             ax.tick_params(labelsize=7)
             ax.set_xlabel("m", fontsize=7)
             if highlight_from is not None and f >= highlight_from:
-                ax.set_facecolor("#fff3e0")
+                ax.set_facecolor(_TINT)
         axes[0].set_ylabel("height (m)", fontsize=7)
     elif layout == "strip":
         u_all = geo.positions[chosen] @ right_axis
@@ -180,14 +229,9 @@ def render_frames(
     else:
         raise StimuliError(f"layout must be 'panels' or 'strip', got {layout!r}")
     fig.suptitle(title if title is not None else motion.name, fontsize=9)
-    fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.set_canvas(FigureCanvasAgg(fig))
-    fig.savefig(buffer, format="png")
-    data = buffer.getvalue()
-    if path is not None:
-        Path(path).write_bytes(data)
-    return data
+    legend_rows = _legend(fig, highlight_from if layout == "panels" else None)
+    fig.tight_layout(rect=(0.0, min(0.3, 0.3 * legend_rows / fig.get_figheight()), 1.0, 1.0))
+    return fig
 
 
 def render_cut(

@@ -28,6 +28,12 @@ from stimuli.clips import clip_cut_frame
 from stimuli.cost import cost_matrix
 from stimuli.crossval import leave_one_out, nu_sweep, transfer_test
 from stimuli.errors import StimuliError
+from stimuli.figures import (
+    cost_matrix_figure,
+    deviation_histogram,
+    figure_png,
+    nu_sweep_figure,
+)
 from stimuli.fitting import FitResult, fit_nu, fit_weights
 from stimuli.images import cost_matrix_image
 from stimuli.labels import LabelledTransition, save_labels
@@ -156,55 +162,57 @@ def _pool(
     return pooled, scaled, s
 
 
-def write_matrix_png(d: npt.NDArray[Any], marks: list[Transition], path: Path) -> dict[str, Any]:
-    """Write the (pooled) cost-matrix image; returns min, max, the pooling factor, size."""
-    pooled, scaled, s = _pool(np.asarray(d, dtype=np.float64), marks)
-    png, lo, hi = cost_matrix_image(pooled, marks=scaled)
+def write_matrix_png(
+    d: npt.NDArray[Any],
+    marks: list[Transition],
+    path: Path,
+    *,
+    fps: float,
+    clip: str,
+    weights: str,
+    nu: float,
+    raw: bool = False,
+) -> dict[str, Any]:
+    """Write the cost matrix as a labelled figure (axes in frames and seconds, colour bar,
+    the first mark annotated; :func:`stimuli.figures.cost_matrix_figure`) and, with ``raw``,
+    the bare pooled pixel map beside it as ``*_raw.png``; returns min, max, files, size."""
+    arr = np.asarray(d, dtype=np.float64)
+    fig = cost_matrix_figure(
+        arr,
+        fps=fps,
+        a_name=clip,
+        b_name=clip,
+        weights_name=weights,
+        nu=nu,
+        chosen=marks[0] if marks else None,
+        others=marks[1:],
+        title=f"Cost matrix of {clip} with itself",
+    )
+    png = figure_png(fig)
     path.write_bytes(png)
-    return {
+    info: dict[str, Any] = {
         "file": path.name,
-        "min": lo,
-        "max": hi,
-        "pool": s,
-        "shape": list(d.shape),
+        "min": float(arr.min()),
+        "max": float(arr.max()),
+        "shape": list(arr.shape),
         "bytes": len(png),
+        "pool": 1,
     }
+    if raw:
+        pooled, scaled, s = _pool(arr, marks)
+        raw_png, _, _ = cost_matrix_image(pooled, marks=scaled)
+        raw_path = path.with_name(f"{path.stem}_raw.png")
+        raw_path.write_bytes(raw_png)
+        info.update(raw_file=raw_path.name, pool=s)
+    return info
 
 
 def _histogram_png(counts: Mapping[int, int], path: Path, title: str) -> None:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(5.0, 2.8), dpi=100)
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot(1, 1, 1)
-    xs = sorted(counts)
-    ax.bar(xs, [counts[x] for x in xs], color="#4c72b0")
-    ax.set_xticks(xs)
-    ax.set_xlabel("deviation from the full fit's optimum (frames)")
-    ax.set_ylabel("labels left out")
-    ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, format="png")
+    path.write_bytes(figure_png(deviation_histogram(dict(counts), title=title)))
 
 
 def _sweep_png(rows: list[dict[str, Any]], path: Path, title: str) -> None:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(5.5, 3.0), dpi=100)
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot(1, 1, 1)
-    nus = [max(r["nu"], 1e-3) for r in rows]
-    ax.plot(nus, [r["i"] for r in rows], "o-", label="i (frame of A)")
-    ax.plot(nus, [r["j"] for r in rows], "s-", label="j (frame of B)")
-    ax.set_xscale("log")
-    ax.set_xlabel("nu (0 drawn at 1e-3)")
-    ax.set_ylabel("frame")
-    ax.legend(fontsize=8)
-    ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, format="png")
+    path.write_bytes(figure_png(nu_sweep_figure(rows, title=title)))
 
 
 def _counts(series: pd.Series) -> dict[int, int]:
@@ -257,13 +265,14 @@ def _proposal_progress() -> Callable[[int, int], None]:
 
 
 def reproduce(
-    directory: str | Path | None, out_dir: str | Path, *, fps: float = 30.0
+    directory: str | Path | None, out_dir: str | Path, *, fps: float = 30.0, raw: bool = False
 ) -> dict[str, Any]:
     """The paper's whole pre-study pipeline on a BVH folder (``None``: generated motion).
 
     Writes ``out_dir``/report.html, results.json, labels.csv, the fitted weight files, the
     figures and the stimuli, and returns the results (the same numbers as results.json).
-    Frame rate ``fps`` (frames per second) is the rate every clip is resampled to. Works from a
+    Frame rate ``fps`` (frames per second) is the rate every clip is resampled to; ``raw``
+    also keeps each cost matrix as a bare pixel map (``figures/*_raw.png``). Works from a
     notebook (``stimuli.reproduce("mocap/", "out/")``); ``transition-study reproduce`` calls it.
     """
     directory = Path(directory) if directory is not None else None
@@ -332,7 +341,16 @@ def reproduce(
 
         best = optimal_transition(dance, weights=fit.weights, nu=nu)
         images[f"nu_{nu:g}"] = {
-            **write_matrix_png(d, [best], figs / f"fig2_nu_{nu:g}.png"),
+            **write_matrix_png(
+                d,
+                [best],
+                figs / f"fig2_nu_{nu:g}.png",
+                fps=dance.fps,
+                clip=dance.name,
+                weights=fit.weights.name,
+                nu=nu,
+                raw=raw,
+            ),
             "optimum": _t(best),
             "nu": nu,
         }
@@ -348,7 +366,16 @@ def reproduce(
     ):
         d = cost_matrix(dance, weights=w)
         images[label] = {
-            **write_matrix_png(d, [chosen[w.name]], figs / fname),
+            **write_matrix_png(
+                d,
+                [chosen[w.name]],
+                figs / fname,
+                fps=dance.fps,
+                clip=dance.name,
+                weights=w.name,
+                nu=w.nu,
+                raw=raw,
+            ),
             "weights": w.name,
             "optimum": _t(chosen[w.name]),
         }

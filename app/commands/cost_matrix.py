@@ -312,9 +312,8 @@ def report(
             out,
         )
         raise
-    out.write(
-        f"optimal transition ({condition}):\n  {_shifted(best, a_first, b_first, names).summary(a.fps)}\n"
-    )
+    shown = _shifted(best, a_first, b_first, names)
+    out.write(f"optimal transition ({condition}):\n  {shown.summary(a.fps)}\n")
     minima: list[Transition] = []
     if args.minima:
         minima = stimuli.best_local_minima(

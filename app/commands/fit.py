@@ -72,6 +72,8 @@ def run(args: argparse.Namespace) -> int:
             f"note: {synthetic} of {len(labels)} labels are synthetic (reference rater)\n"
         )
     sys.stdout.write(fit.summary() + "\n")
+    if fit.warning:
+        sys.stderr.write(f"transition-study fit: warning: {fit.warning}\n")
     path = weights.save(args.out)
     sys.stdout.write(f"weights: {path}\n")
     return 0

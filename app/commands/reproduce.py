@@ -31,6 +31,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="folder of BVH files (default: generated motion)",
     )
     p.add_argument("--out", type=Path, required=True, metavar="OUTDIR", help="output folder")
+    p.add_argument(
+        "--raw",
+        action="store_true",
+        help="also keep each cost matrix as a bare pixel map (figures/*_raw.png: one grey "
+        "pixel per cell or block, black = minimum) beside the labelled figure",
+    )
     p.set_defaults(handler=run)
 
 
@@ -41,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     if args.directory is not None:
         require_dir(args.directory, "DIR")
     writable_dir(args.out, "--out")
-    r = reproduce(args.directory, args.out)
+    r = reproduce(args.directory, args.out, raw=args.raw)
     out = sys.stdout
     out.write(f"labels: {r['labels']['n']} (synthetic, reference rater)\n")
     out.write(r["fit"]["table"] + "\n")

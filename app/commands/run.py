@@ -69,17 +69,19 @@ def _accounts_hint(settings: Settings) -> str:
 
 def links(base: str, study_id: str, test_id: str) -> str:
     """The participant links ``run`` prints: the Prolific one as the template to paste into
-    Prolific (its ``{{%...%}}`` placeholders are Prolific's and do not open as they are)
-    and a working test link with made-up ids beside it."""
+    Prolific (its ``{{%...%}}`` placeholders are Prolific's; opened as they are they answer
+    422) and a working test link with made-up ids beside it."""
     start = f"{base}/s/{study_id}/start"
     prolific = "PROLIFIC_PID={{%PROLIFIC_PID%}}&STUDY_ID={{%STUDY_ID%}}&SESSION_ID={{%SESSION_ID%}}"
     test = f"PROLIFIC_PID=TEST-{test_id}&STUDY_ID=TEST&SESSION_ID=TEST-{test_id}"
     return (
-        f"Participant link:  {start}?participant=YOUR-LABEL\n"
-        f"Prolific template (paste into Prolific's study URL; it does not open as is):\n"
-        f"                   {start}?{prolific}\n"
-        f"Prolific test link (made-up ids; counts as a participant): {start}?{test}\n"
-        f"Anonymous link:    {start}\n"
+        f"Participant link:   {start}?participant=YOUR-LABEL\n"
+        f"Prolific template:  {start}?{prolific}\n"
+        "                    (paste into Prolific's study URL; Prolific fills the {{%...%}} "
+        "fields, it does not open as is)\n"
+        f"Prolific test link: {start}?{test}\n"
+        "                    (made-up ids, to try the Prolific path; it counts as a participant)\n"
+        f"Anonymous link:     {start}\n"
     )
 
 

@@ -13,16 +13,14 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+from app.commands.checks import EXIT_USAGE, CommandError, writable_file
 from app.commands.cost_matrix import COST_UNITS, _count, _non_negative, _positive, _unit
-from stimuli.bvh import load_bvh
-from stimuli.cost import frame_features
-from stimuli.errors import StimuliError
-from stimuli.library import library_files
-from stimuli.library_search import library_transitions
-from stimuli.motion import Motion
-from stimuli.resample import resample
-from stimuli.weights import WeightSet, resolve_weights
+
+if TYPE_CHECKING:  # the stimuli imports wait for the handler: `--help` stays fast
+    from stimuli.motion import Motion
+    from stimuli.weights import WeightSet
 
 SUFFIXES = (".csv", ".parquet")
 
@@ -110,6 +108,12 @@ def load_clips(
     directory: Path, fps: float, unit: str | float | None, weights: WeightSet, label: str
 ) -> tuple[dict[str, Motion], dict[str, Path]]:
     """Every BVH file of ``directory`` at ``fps``; errors name the file."""
+    from stimuli.bvh import load_bvh
+    from stimuli.cost import frame_features
+    from stimuli.errors import StimuliError
+    from stimuli.library import library_files
+    from stimuli.resample import resample
+
     files = library_files(directory)
     out: dict[str, Motion] = {}
     for name, path in files.items():
@@ -131,11 +135,17 @@ def load_clips(
 
 def run(args: argparse.Namespace) -> int:
     """Compute and write the rows; print a summary."""
+    from stimuli.library_search import library_transitions
+    from stimuli.weights import resolve_weights
+
     out: Path = args.out
     if out.suffix.lower() not in SUFFIXES:
-        raise StimuliError(f"--out {str(out)!r}: expected a .csv or .parquet file")
+        raise CommandError(f"--out {str(out)!r}: expected a .csv or .parquet file")
     if args.top_k is None and args.threshold is None:
-        raise StimuliError("give --top-k K, --threshold T or both")
+        raise CommandError("give --top-k K, --threshold T or both", status=EXIT_USAGE)
+    writable_file(out, "--out")
+    if args.graphml is not None:
+        writable_file(args.graphml, "--graphml")
     weights = resolve_weights(args.weights)
     motions, _ = load_clips(args.directory, args.fps, args.unit, weights, str(args.weights))
     start = time.perf_counter()

@@ -4,6 +4,7 @@ and the analysis report on the current data."""
 
 from __future__ import annotations
 
+import csv
 import io
 import json
 import logging
@@ -78,13 +79,51 @@ def export_zip(session: Session, study_id: str, *, include_pilot: bool = False) 
     return buf.getvalue()
 
 
+MIN_COMPLETIONS_PER_GROUP = 2
+"""Completed participants the report needs in each order group: the ANOVAs need residual
+degrees of freedom and the between-group tests two values per group."""
+
+
 @dataclass(frozen=True, slots=True)
 class Report:
-    """The analysis report (HTML) or why there is none yet."""
+    """The analysis report (HTML) or why there is none yet (``error``: for people;
+    ``detail``: the analysis's own message, if any)."""
 
     html: str | None
     error: str | None
     n_responses: int
+    detail: str | None = None
+
+
+def _completions(participants_csv: Path) -> dict[str, int]:
+    """Completed participants per order group, from an exported participants.csv."""
+    counts = {"original_first": 0, "optimized_first": 0}
+    with participants_csv.open(encoding="utf-8", newline="") as fh:
+        for row in csv.DictReader(fh):
+            if row.get("status") == "completed" and row.get("order") in counts:
+                counts[row["order"]] += 1
+    return counts
+
+
+def completions_needed(counts: dict[str, int]) -> str:
+    """How many completed participants the report still needs, as a sentence."""
+    done = sum(counts.values())
+    groups = ", ".join(f"{n} {order}" for order, n in counts.items())
+    short = {
+        o: MIN_COMPLETIONS_PER_GROUP - n for o, n in counts.items() if n < MIN_COMPLETIONS_PER_GROUP
+    }
+    need = (
+        f"at least {MIN_COMPLETIONS_PER_GROUP} completed participants in each order group "
+        f"({MIN_COMPLETIONS_PER_GROUP * len(counts)} in all)"
+    )
+    if not short:
+        return f"the report needs {need}; there are {done} ({groups})"
+    more = sum(short.values())
+    where = " and ".join(f"{k} in {o}" for o, k in short.items())
+    return (
+        f"the report needs {need}: {more} more completion{'s' if more != 1 else ''} "
+        f"({where}); so far {done} ({groups})"
+    )
 
 
 def analysis_report(session: Session, study_id: str, *, include_pilot: bool = False) -> Report:
@@ -97,17 +136,23 @@ def analysis_report(session: Session, study_id: str, *, include_pilot: bool = Fa
         write_export(session, study_id, out, "csv", include_pilot=include_pilot)
         csv_path = out / "responses.csv"
         n = max(0, len(csv_path.read_text(encoding="utf-8").splitlines()) - 1)
+        counts = _completions(out / "participants.csv")
         if n == 0:
-            return Report(None, "there are no answers yet", 0)
+            return Report(None, f"there are no answers yet; {completions_needed(counts)}", 0)
         try:
             df = analysis.load_responses(csv_path, require_complete=False)
             result = analysis.analyze(df, drop_incomplete=True)
             files = analysis.render_report(
-                result, out / "report.html", source=f"study {study_id} (live database)"
+                result,
+                out / "report.html",
+                source=f"study {study_id} (live database)",
+                back_link=(f"/dashboard/studies/{study_id}", "← back to the dashboard"),
             )
         except analysis.AnalysisError as exc:
-            return Report(None, str(exc), n)
+            return Report(None, completions_needed(counts), n, detail=str(exc))
         except (ArithmeticError, ValueError) as exc:  # degenerate data the analysis trips on
             logger.exception("analysis report on study %s failed", study_id)
-            return Report(None, f"the analysis failed on the current data ({exc})", n)
+            return Report(
+                None, f"the analysis failed on the current data ({exc})", n, detail=str(exc)
+            )
         return Report(Path(files.html_path).read_text(encoding="utf-8"), None, n)

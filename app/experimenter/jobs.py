@@ -205,6 +205,7 @@ def _run_fit(
         "auc_original": fit.auc_original,
         "n_labels": len(labels),
         "summary": fit.summary(),
+        "warning": fit.warning,
     }
 
 

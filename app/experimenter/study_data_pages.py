@@ -56,7 +56,13 @@ def show_report(
     report = analysis_report(session, study_id)
     if report.html is None:
         return render(
-            request, "report.html", user, study=study, error=report.error, n=report.n_responses
+            request,
+            "report.html",
+            user,
+            study=study,
+            reason=report.error,
+            detail=report.detail,
+            n=report.n_responses,
         )
     # The report is self-contained (inline styles, data: images) and has no scripts.
     return HTMLResponse(

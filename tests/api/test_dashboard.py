@@ -292,6 +292,29 @@ def test_report_page_without_data_says_why(exp: Session) -> None:
     resp = exp.get("/dashboard/studies/demo/report")
     assert resp.status_code == 200
     assert "there are no answers yet" in resp.text
+    assert "the report needs at least 2 completed participants in each order group" in resp.text
+    assert "4 more completions (2 in original_first and 2 in optimized_first)" in resp.text
+    assert 'class="error"' not in resp.text
+
+
+def test_report_page_with_too_few_completions_says_how_many_are_needed(
+    exp: Session, bot: Callable[[], Bot]
+) -> None:
+    for k in range(2):
+        _complete(bot, f"few-{k}", seed=k)
+    resp = exp.get("/dashboard/studies/demo/report")
+    assert resp.status_code == 200
+    text = resp.text
+    assert "2 more completions (1 in original_first and 1 in optimized_first)" in text
+    assert "so far 2 (1 original_first, 1 optimized_first)" in text
+    # the analysis's technical message appears once, folded away, not twice
+    assert text.count("no residual degrees of freedom") == 1
+    assert "<details><summary>What the analysis said</summary>" in text
+    assert 'class="error"' not in text
+    _complete(bot, "few-2", seed=2)
+    assert "1 more completion (1 in " in exp.get("/dashboard/studies/demo/report").text
+    _complete(bot, "few-3", seed=3)  # two in each group: enough, as the page said
+    assert "report-unavailable" not in exp.get("/dashboard/studies/demo/report").text
 
 
 def test_report_page_renders_the_analysis_report(exp: Session, bot: Callable[[], Bot]) -> None:
@@ -301,6 +324,9 @@ def test_report_page_renders_the_analysis_report(exp: Session, bot: Callable[[],
     assert resp.status_code == 200
     assert "report-unavailable" not in resp.text
     assert "ANOVA" in resp.text
+    assert '<a href="/dashboard/studies/demo" id="back-link">← back to the dashboard</a>' in (
+        resp.text
+    )
     assert "script-src" not in resp.headers["content-security-policy"]
 
 

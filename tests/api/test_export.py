@@ -109,10 +109,11 @@ def test_export_of_an_unknown_study_fails_clearly(
     del exported
     get_settings.cache_clear()
     try:
-        assert main(["export", str(tmp_path / "x"), "--study", "nope"]) == 2
+        assert main(["export", str(tmp_path / "x"), "--study", "nope"]) == 1
     finally:
         get_settings.cache_clear()
     assert "there is no study 'nope'" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
 
 
 def test_csv_cells_that_a_spreadsheet_would_run_are_defused(

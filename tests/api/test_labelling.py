@@ -172,6 +172,14 @@ def test_label_candidates_with_two_raters_then_fit_crossvalidate_and_make_stimul
     weights = fit["result"]["weights"]
     assert max(weights["weights"].values()) == pytest.approx(1.0, rel=0, abs=1e-12)
     assert fit["result"]["n_labels"] == 2 * n - 1
+    # a handful of labels for several role groups: fitted, but loudly marked as too few
+    warning = fit["result"]["warning"]
+    assert warning.startswith(f"only {2 * n - 1} labels for ")
+    assert "at least 10 per group" in warning
+    assert weights["provenance"]["label_warning"] == warning
+    job_page = alice.get(f"/dashboard/labelling/jobs/{fit['id']}").text
+    assert 'id="fit-warning"' in job_page
+    assert f"only {2 * n - 1} labels for " in job_page
 
     loo = _job(alice, kind="crossval", rater="alice")
     assert loo["result"]["stats"]["n"] >= 1

@@ -108,3 +108,30 @@ def test_invalid_responses_rejected(responses: pd.DataFrame, tmp_path: Path) -> 
     with pytest.raises(AnalysisError, match=r"missing column\(s\) \['order'\]"):
         render_report(responses.drop(columns="order"), tmp_path / "r.html")
     assert not (tmp_path / "r.html").exists()
+
+
+@pytest.mark.parametrize("rating", [4, 0, None])
+def test_diverging_bars_stay_inside_the_axes(rating: int | None) -> None:
+    """Even when every comparison answer is 4 (all the bar right of the midpoint) or 0, the
+    diverging chart's bars end inside its x range; it has a legend of the ratings."""
+    import analysis
+    from analysis.report import _likert_plot
+
+    df = analysis.simulate_responses(26, seed=2)
+    if rating is not None:
+        comparisons = df["item_kind"] == "comparison"
+        df.loc[comparisons, "rating"] = rating
+        optimized_first = comparisons & (df["order"] == "optimized_first")
+        df.loc[comparisons, "rating_raw"] = rating
+        df.loc[optimized_first, "rating_raw"] = 4 - rating
+    fig = _likert_plot(analysis.analyze(df))
+    ax = fig.axes[0]
+    lo, hi = ax.get_xlim()
+    assert (lo, hi) == (-100, 100)
+    for bar in ax.patches:
+        x0, x1 = sorted((bar.get_x(), bar.get_x() + bar.get_width()))
+        assert lo - 1e-9 <= x0 <= x1 <= hi + 1e-9
+    legend = ax.get_legend()
+    assert legend is not None
+    assert [t.get_text() for t in legend.get_texts()] == ["0", "1", "2", "3", "4"]
+    assert ax.get_xlabel().startswith("% of responses")

@@ -261,7 +261,8 @@ def test_trim_idle_is_on_by_default_and_printed(
     assert f"cost matrix: {int(m.group(2)) - first + 1} x " in out
     found = re.search(r"still frame (\d+) \(.*\) -> still frame (\d+) ", out)
     assert found is not None, out
-    assert int(found.group(1)) >= first + 30 and int(found.group(2)) >= first
+    assert int(found.group(1)) >= first + 30
+    assert int(found.group(2)) >= first
     status, out, err = _run(
         ["cost-matrix", str(still_start), "--context", "1", "--no-trim-idle"], capsys
     )

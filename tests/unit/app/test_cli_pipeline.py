@@ -108,8 +108,12 @@ def test_stimuli_command_with_blending(lib: Path, tmp_path: Path) -> None:
 
 def test_reproduce_on_a_folder(lib: Path, tmp_path: Path) -> None:
     out = tmp_path / "rep"
-    assert main(["reproduce", str(lib), "--out", str(out)]) == 0
+    assert main(["reproduce", str(lib), "--out", str(out), "--raw"]) == 0
     r = json.loads((out / "results.json").read_text(encoding="utf-8"))
+    fig1 = r["images"]["fig1"]
+    assert fig1["file"] == "fig1_original.png"
+    assert fig1["raw_file"] == "fig1_original_raw.png"  # --raw keeps the bare pixel map
+    assert (out / "figures" / "fig1_original_raw.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert r["labels"]["synthetic"] is True
     assert r["labels"]["n"] > 0
     assert 0.0 <= r["fit"]["auc_fitted"] <= 1.0

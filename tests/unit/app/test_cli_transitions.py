@@ -61,8 +61,9 @@ def test_parquet_and_graphml(lib: Path, tmp_path: Path) -> None:
     assert kinds == {"transition", "clip"}
 
 
-def _fails(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
-    assert main(argv) == 2
+def _fails(argv: list[str], capsys: pytest.CaptureFixture[str], status: int = 1) -> str:
+    """Bad data exit 1, a wrong invocation 2; one line, no traceback."""
+    assert main(argv) == status
     err = capsys.readouterr().err
     assert "Traceback" not in err
     return err
@@ -90,7 +91,9 @@ def test_bad_input_names_the_file(
     assert str(heads) in err
     assert ".bvh" in err
     assert not out.exists()
-    err = _fails(["transitions", str(lib), "--weights", "original", "--out", str(out)], capsys)
+    err = _fails(
+        ["transitions", str(lib), "--weights", "original", "--out", str(out)], capsys, status=2
+    )
     assert "--top-k" in err
     assert "expected a .csv or .parquet" in _fails(
         ["transitions", str(lib), "--weights", "original", "--top-k", "1", "--out", "t.txt"],

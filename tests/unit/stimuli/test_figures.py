@@ -5,6 +5,7 @@ the weight set and ν in the title (checked on the matplotlib objects)."""
 from __future__ import annotations
 
 import io
+import itertools
 
 import numpy as np
 import pytest
@@ -95,3 +96,44 @@ def test_bad_input_is_refused(d: np.ndarray, kwargs: dict[str, object], match: s
             nu=1.0,
             **args,  # type: ignore[arg-type]
         )
+
+
+def _inside_figure(fig: object, artist: object) -> bool:
+    """Whether ``artist``'s drawn extent lies within the figure canvas (not cut off)."""
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    box = artist.get_window_extent(renderer)  # type: ignore[attr-defined]
+    width, height = fig.canvas.get_width_height()  # type: ignore[attr-defined]
+    return bool(box.x0 >= -1 and box.y0 >= -1 and box.x1 <= width + 1 and box.y1 <= height + 1)
+
+
+def test_deviation_histogram_ticks_never_overlap() -> None:
+    from stimuli.figures import deviation_histogram
+
+    fig = deviation_histogram({0: 175, 1: 3, 2: 1, 62: 1}, title="Leave-one-out deviation")
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    labels = [t for t in ax.get_xticklabels() if t.get_text()]
+    assert [t.get_text() for t in labels] == ["0", "1", "2", "62"]
+    renderer = fig.canvas.get_renderer()
+    boxes = [t.get_window_extent(renderer) for t in labels]
+    assert all(a.x1 < b.x0 for a, b in itertools.pairwise(boxes))  # "0" and "1" apart
+    assert ax.get_xlabel().startswith("deviation from the full fit's optimum (frames")
+    assert ax.get_ylabel() == "labels left out"
+    assert _inside_figure(fig, ax.xaxis.label)
+
+
+def test_nu_sweep_title_and_legend_fit_in_the_figure() -> None:
+    from stimuli.figures import nu_sweep_figure
+
+    rows = [{"nu": nu, "i": 100 + k, "j": 200 - k} for k, nu in enumerate([0, 0.1, 1, 10, 100])]
+    title = "Global minimum vs nu (dataset-1_dance-short_normal_001[269:1850], fitted weights)"
+    fig = nu_sweep_figure(rows, title=title)
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    assert _inside_figure(fig, ax.title)
+    assert ax.title.get_text().replace("\n", " ") == title
+    legend = ax.get_legend()
+    assert legend is not None
+    assert [t.get_text() for t in legend.get_texts()] == ["i (frame of A)", "j (frame of B)"]
+    assert ax.get_xscale() == "log"
+    assert ax.get_xlabel().startswith("ν")

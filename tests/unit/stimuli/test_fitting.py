@@ -10,7 +10,15 @@ from scipy.optimize import nnls as scipy_nnls
 from stimuli.cost import cost_matrix
 from stimuli.crossval import deviation, leave_one_out, nu_sweep, transfer_test
 from stimuli.errors import LabelsError
-from stimuli.fitting import DesignMatrix, design_matrix, fit_nu, fit_weights, roc_auc
+from stimuli.fitting import (
+    MIN_LABELS_PER_GROUP,
+    DesignMatrix,
+    design_matrix,
+    fit_nu,
+    fit_weights,
+    roc_auc,
+    too_few_labels,
+)
 from stimuli.labels import LabelledTransition
 from stimuli.search import optimal_transition
 from stimuli.synthetic import synthetic_motion
@@ -199,3 +207,24 @@ def test_transfer_and_nu_sweep_pass_floor_aligned(motions) -> None:
     assert sweep.cost.item() == pytest.approx(at0.cost, rel=1e-12)
     aligned = optimal_transition(walk, run, weights=ORIGINAL, context_s=2.0)
     assert aligned.cost != pytest.approx(direct.cost, rel=1e-9), "raw must differ from aligned"
+
+
+def test_too_few_labels_per_group_is_a_warning_in_result_summary_and_provenance() -> None:
+    assert too_few_labels(MIN_LABELS_PER_GROUP * 4, 4) is None
+    message = too_few_labels(4, 11)
+    assert message is not None
+    assert message.startswith("only 4 labels for 11 weighted role groups; at least 10 per group")
+
+
+def test_a_fit_on_few_labels_says_so(motions) -> None:
+    few = fit_weights(_labels(motions, 8), motions)
+    groups = len(few.design.groups)
+    assert few.warning == too_few_labels(8, groups)
+    assert few.warning is not None
+    assert few.summary().splitlines()[0] == f"WARNING: {few.warning}"
+    assert few.weights.provenance["label_warning"] == few.warning
+    assert few.weights.provenance["min_labels_per_group"] == 10
+    enough = fit_weights(_labels(motions, 10 * groups), motions)
+    assert enough.warning is None
+    assert "label_warning" not in enough.weights.provenance
+    assert not enough.summary().startswith("WARNING")

@@ -82,3 +82,24 @@ def test_bad_cut(walk: Motion) -> None:
         render_cut(walk, 0)
     with pytest.raises(StimuliError, match="at least 1"):
         render_cut(walk, 30, before=0)
+
+
+def test_cut_figure_explains_its_colours_in_a_legend() -> None:
+    """The colours and the tint are explained in the figure itself, not only in a report."""
+    from stimuli.render import frames_figure
+
+    m = synthetic_motion("walk", seed=1, duration_s=6.0)
+    fig = frames_figure(m, [84, 86, 88, 90, 92, 94], highlight_from=90)
+    assert len(fig.legends) == 1
+    texts = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert texts[:3] == ["left side", "right side", "spine and head"]
+    assert texts[-1] == "tinted: after the cut (frame ≥ 90)"
+    tinted = [ax for ax in fig.axes if ax.get_facecolor()[:3] != (1.0, 1.0, 1.0)]
+    assert [ax.get_title().splitlines()[0] for ax in tinted] == [
+        "frame 90",
+        "frame 92",
+        "frame 94",
+    ]
+    assert all(ax.get_ylabel() == "height (m)" for ax in fig.axes[:1])
+    plain = frames_figure(m, [0, 10])
+    assert [t.get_text() for t in plain.legends[0].get_texts()][-1].startswith("paler")
