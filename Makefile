@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed-stamp
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
-.PHONY: run test check fmt e2e bench bench-library migrate demo clean install system-deps
+.PHONY: run test check fmt e2e bench bench-library bench-cli migrate demo clean install system-deps
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -47,6 +47,10 @@ bench: $(STAMP)
 ## transitions across a 1-hour generated library and ../shared/mocap (single process, dask local:2)
 bench-library: $(STAMP)
 	$(PY) benchmarks/bench_library.py
+
+## start-up of `transition-study --help` against eager imports
+bench-cli: $(STAMP)
+	$(PY) benchmarks/bench_cli_help.py
 
 migrate: $(STAMP)
 	$(VENV)/bin/alembic revision --autogenerate -m "$(m)"

@@ -227,3 +227,10 @@ def test_console_script_prints_no_traceback(tmp_path: Path) -> None:
         "run `make run` first (or set TS_DATABASE_URL)\n"
     )
     assert list(tmp_path.iterdir()) == []
+
+
+def test_create_user_help_names_the_real_minimum_password_length() -> None:
+    from app.commands import users
+    from app.experimenter.auth import MIN_PASSWORD_LENGTH
+
+    assert users.MIN_PASSWORD_LENGTH == MIN_PASSWORD_LENGTH
