@@ -197,6 +197,7 @@ def write_matrix_png(
         "shape": list(arr.shape),
         "bytes": len(png),
         "pool": 1,
+        "raw_file": None,
     }
     if raw:
         pooled, scaled, s = _pool(arr, marks)
