@@ -11,13 +11,13 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
-import stimuli
-from stimuli.errors import StimuliError
-from stimuli.motion import Motion
-from stimuli.roles import Role, load_role_map
-from stimuli.skeleton_roles import REASON_NAME, assign_roles
+from app.commands.checks import CommandError, require_file
+
+if TYPE_CHECKING:  # the stimuli imports wait for the handler: `--help` stays fast
+    from stimuli.motion import Motion
+    from stimuli.roles import Role
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -55,8 +55,15 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run_roles(args: argparse.Namespace) -> int:
     """Load the file, print the tree and notes, optionally write the mapping file."""
+    import stimuli
+    from stimuli.roles import load_role_map
+    from stimuli.skeleton_roles import assign_roles
+
+    require_file(args.file, "FILE.bvh")
+    if args.role_map is not None:
+        require_file(args.role_map, "--role-map")
     if args.write_map is not None and args.write_map.exists():
-        raise StimuliError(f"{args.write_map} exists; choose another name or remove it first")
+        raise CommandError(f"{args.write_map} exists; choose another name or remove it first")
     motion = stimuli.load_bvh(args.file, role_map=args.role_map)
     mapping = None if args.role_map is None else load_role_map(args.role_map)
     found = assign_roles(motion.skeleton, mapping)
@@ -71,6 +78,8 @@ def print_tree(
     motion: Motion, reasons: dict[str, str], notes: tuple[str, ...], *, out: TextIO
 ) -> None:
     """The joints indented by depth with role and reason, then the unmapped list and notes."""
+    from stimuli.skeleton_roles import REASON_NAME
+
     sk = motion.skeleton
     mapped = len(motion.roles)
     out.write(
@@ -96,6 +105,8 @@ def print_tree(
 
 def mapping_file_text(motion: Motion, source: Path) -> str:
     """A TOML ``[roles]`` table of every mapped joint; unmapped joints as comments."""
+    from stimuli.roles import Role
+
     roles = ", ".join(r.value for r in Role)
     lines = [
         f"# Joint roles of {source}, written by 'transition-study roles --write-map'.",

@@ -79,7 +79,7 @@ def test_write_map_edit_and_read_back(
     assert chest.split() == ["Chest", "spine", "(mapping", "file)"]
     # refuses to overwrite
     status, out, err = _run(["roles", str(louise), "--write-map", str(out_map)], capsys)
-    assert status == 2
+    assert status == 1
     assert err == (
         f"transition-study roles: error: {out_map} exists; choose another name or remove it first\n"
     )
@@ -95,13 +95,13 @@ def test_bad_input_is_a_one_line_error(tmp_path: Path, capsys: pytest.CaptureFix
     values[0] = "nan " + values[0].split(" ", 1)[1]
     bad.write_text(head + "Frame Time:" + first + "\n" + "\n".join(values), encoding="utf-8")
     status, out, err = _run(["roles", str(bad)], capsys)
-    assert status == 2
+    assert status == 1
     assert out == ""
     assert err.startswith("transition-study roles: error: ")
     assert "nan" in err.lower()
     assert err.count("\n") == 1
     status, _, err = _run(["roles", str(tmp_path / "missing.bvh")], capsys)
-    assert status == 2
+    assert status == 1
     assert err.startswith("transition-study roles: error: ")
 
 
@@ -141,7 +141,7 @@ def test_cost_matrix_refuses_weights_that_map_no_joint(
     hands = tmp_path / "hands.toml"
     hands.write_text('name = "hands"\n[weights]\nwrist = 1.0\n', encoding="utf-8")
     status, out, err = _run(["cost-matrix", str(clip), "--weights", str(hands)], capsys)
-    assert status == 2
+    assert status == 1
     assert err.startswith(
         "transition-study cost-matrix: error: motion 'one-leg': no joint plays a role weighted "
         "by hands: wrist 1 (nu = 1), so its cost would compare root positions only; unmapped "
