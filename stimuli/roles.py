@@ -175,7 +175,9 @@ _TABLE = _build_table()
 
 
 def _normalise(name: str) -> str:
-    return re.sub(r"[\s_.\-]", "", _PREFIX_RE.sub("", name)).lower()
+    key = re.sub(r"[\s_.\-]", "", _PREFIX_RE.sub("", name)).lower()
+    # SMPL-X marks the joints it adds to SMPL-H (eyes) with "_smplhf": left_eye_smplhf.
+    return key.removesuffix("smplhf") or key
 
 
 def role_of(name: str) -> Role | None:

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from stimuli import Motion, Role, load_bvh, map_roles
+from stimuli.roles import role_of
 from stimuli.skeleton_roles import assign_roles
 
 RIGS = Path(__file__).resolve().parents[2] / "data" / "rigs"
@@ -71,3 +72,19 @@ def test_structure_matches_assign_roles_on_the_bare_skeleton(tmp_path: Path) -> 
     for name in ANSWERS:
         m = _load(tmp_path, name)
         assert assign_roles(m.skeleton).roles == dict(m.roles)
+
+
+def test_smplx_names_and_structure_disagree(tmp_path: Path) -> None:
+    """SMPL-X's left_shoulder is the upper arm, spine1 the lowest spine joint and left_foot the
+    toe; by name they would be a second collar, the chest and the ankle. Structure wins, noted."""
+    m = _load(tmp_path, "smplx_wham_sample")
+    assert (role_of("left_shoulder"), role_of("spine1")) == (Role.CLAVICLE_L, Role.CHEST)
+    assert role_of("left_foot") == Role.ANKLE_L
+    assert (m.roles["left_shoulder"], m.roles["spine1"]) == (Role.SHOULDER_L, Role.SPINE)
+    assert (m.roles["left_ankle"], m.roles["left_foot"]) == (Role.ANKLE_L, Role.TOE_L)
+    for note in (
+        "left_shoulder: the name suggests clavicle_l, the structure says shoulder_l",
+        "left_foot: the name suggests ankle_l, the structure says toe_l",
+        "spine1: the name suggests chest, the structure says spine",
+    ):
+        assert any(note in n for n in m.role_notes), note

@@ -239,6 +239,10 @@ def test_mixamo_names() -> None:
         ("Bip01 L Thigh", Role.HIP_L),  # 3ds Max Biped prefix
         ("joint_Root", None),
         ("Pelvis", Role.PELVIS),
+        ("left_eye_smplhf", Role.EYE_L),  # SMPL-X eyes (tests/data/rigs/smplx_wham_sample)
+        ("right_eye_smplhf", Role.EYE_R),
+        ("left_collar", Role.CLAVICLE_L),  # SMPL-X / smplx-library snake case
+        ("smplhf", None),
         ("unknown", None),
     ],
 )
