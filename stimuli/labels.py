@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+from stimuli.csv_cells import spreadsheet_safe, unquote_cell
 from stimuli.errors import LabelsError
 from stimuli.motion import Motion
 
@@ -94,7 +95,7 @@ def parse_labels(
             raise _row_error(source, line, f"expected {len(header)} fields, found {len(row)}")
 
         def cell(name: str, row: list[str] = row) -> str:
-            return row[col[name]].strip() if name in col else ""
+            return unquote_cell(row[col[name]].strip()) if name in col else ""
 
         frames: dict[str, int] = {}
         for name in ("frame_i", "frame_j"):
@@ -164,12 +165,14 @@ def load_labels(
 
 
 def format_labels(labels: Iterable[LabelledTransition]) -> str:
-    """The CSV text of ``labels`` (the format :func:`parse_labels` reads)."""
+    """The CSV text of ``labels`` (the format :func:`parse_labels` reads); text cells follow
+    :func:`stimuli.csv_cells.spreadsheet_safe` (a note ``=cmd|...`` is written ``'=cmd|...``)."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(COLUMNS)
     for t in labels:
-        writer.writerow([t.clip_a, t.i, t.clip_b, t.j, t.label, t.rater, t.note])
+        row = (t.clip_a, t.i, t.clip_b, t.j, t.label, t.rater, t.note)
+        writer.writerow([spreadsheet_safe(v) for v in row])
     return buf.getvalue()
 
 

@@ -17,6 +17,10 @@ from stimuli.skeleton_roles import assign_roles
 
 FloatArray = npt.NDArray[np.float64]
 
+MAX_FRAMES = 200_000
+"""Frames a motion may have when loaded or resampled (28 min at 120 fps, 1.9 h at 30 fps):
+a bound on the memory and work a file can ask for."""
+
 
 @dataclass(frozen=True, slots=True, eq=False)
 class Motion:

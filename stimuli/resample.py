@@ -10,7 +10,7 @@ import numpy.typing as npt
 
 from stimuli import quaternion as quat
 from stimuli.errors import StimuliError
-from stimuli.motion import Motion
+from stimuli.motion import MAX_FRAMES, Motion
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -28,6 +28,11 @@ def sample_positions(n_frames: int, fps_src: float, fps: float) -> FloatArray:
         return np.zeros(0)
     last = (n_frames - 1) * fps / fps_src
     k_max = math.floor(last * (1.0 + 1e-12) + _SNAP)
+    if k_max + 1 > MAX_FRAMES:
+        raise StimuliError(
+            f"resampling {n_frames} frames at {fps_src:g} fps to {fps:g} fps gives "
+            f"{k_max + 1} frames; at most {MAX_FRAMES} are allowed"
+        )
     pos: FloatArray = np.arange(k_max + 1, dtype=np.float64) * fps_src / fps
     nearest = np.round(pos)
     snap = np.abs(pos - nearest) <= _SNAP
@@ -59,7 +64,8 @@ def resample(motion: Motion, fps: float = 30.0) -> Motion:
     Raises
     ------
     StimuliError
-        If ``fps`` is not a positive finite number.
+        If ``fps`` is not a positive finite number, or the result would have more than
+        :data:`stimuli.motion.MAX_FRAMES` frames.
 
     Examples
     --------

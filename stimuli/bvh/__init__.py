@@ -22,6 +22,10 @@ Conventions
   rest of its ``ROOT``/``JOINT`` line, so names with spaces (``Bip01 L Thigh``) work.
 * The file must have at least one frame and one channel. Blank lines between frame rows are
   ignored. The world is taken to be Y-up (``Motion.up_axis == "y"``).
+* Bounds, so a small file cannot ask for unbounded work: ``Frame Time`` between
+  :data:`MIN_FRAME_TIME_S` and :data:`MAX_FRAME_TIME_S`, at most
+  :data:`stimuli.motion.MAX_FRAMES` frames, |OFFSET| and |position| values up to
+  :data:`MAX_POSITION` file units, |rotation| values up to :data:`MAX_ANGLE_DEG` degrees.
 """
 
 from __future__ import annotations
@@ -38,7 +42,12 @@ from stimuli.bvh.parse import (
     _TEXT_RE,
     _UNITS,
     CM_GUESS_THRESHOLD,
+    MAX_ANGLE_DEG,
+    MAX_FRAME_TIME_S,
+    MAX_POSITION,
+    MIN_FRAME_TIME_S,
     FloatArray,
+    _check_magnitudes,
     _Hierarchy,
     _Lexer,
     _parse_hierarchy,
@@ -52,7 +61,15 @@ from stimuli.roles import load_role_map
 from stimuli.skeleton import POSITION_CHANNELS, Skeleton
 from stimuli.skeleton_roles import RoleAssignment, assign_roles
 
-__all__ = ["euler_channels", "load_bvh", "save_bvh"]
+__all__ = [
+    "MAX_ANGLE_DEG",
+    "MAX_FRAME_TIME_S",
+    "MAX_POSITION",
+    "MIN_FRAME_TIME_S",
+    "euler_channels",
+    "load_bvh",
+    "save_bvh",
+]
 logger = logging.getLogger(__name__)
 
 
@@ -180,8 +197,8 @@ def load_bvh(
     BvhError
         For every malformed input (unreadable, binary or non-UTF-8 data, missing or unknown
         keywords, bad, non-finite or missing numbers, wrong row lengths, frame count not
-        matching the rows, duplicate joint names, non-positive frame time) and a bad
-        ``unit``. The message names the file and line and what was expected versus found.
+        matching the rows, duplicate joint names, a frame time, frame count or value beyond
+        the bounds above) and a bad ``unit``. The message names the file and line and what was expected versus found.
     UnknownJointError
         When ``role_map`` gives a role that does not exist, or its file is malformed.
     """
@@ -194,7 +211,8 @@ def load_bvh(
     n_channels = sum(len(c) for c in h.channels)
     if n_channels == 0:
         raise BvhError("expected at least one channel in the hierarchy, found none", path=label)
-    values, fps = _parse_motion(lex, n_channels)
+    values, fps, row_lines = _parse_motion(lex, n_channels)
+    _check_magnitudes(lex, values, h.channels, row_lines)
 
     unit_m = _unit_m(unit, _rest_points(h), label)
     n = values.shape[0]

@@ -11,6 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 from stimuli.errors import BvhError
+from stimuli.motion import MAX_FRAMES
 from stimuli.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS
 
 FloatArray = npt.NDArray[np.float64]
@@ -28,6 +29,15 @@ _FRAME_TIME_RE = re.compile(r"\s*frame\s+time\s*:(.*)\Z", re.IGNORECASE)
 _TEXT_RE = re.compile(r"[\s\ufeff]*hierarchy(?:\s|\Z)", re.IGNORECASE)
 _NON_FINITE = {"nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity", "+infinity", "-infinity"}
 _UNITS = {"cm": 0.01, "m": 1.0}
+MIN_FRAME_TIME_S = 1e-4
+"""Shortest accepted ``Frame Time`` (10,000 fps)."""
+MAX_FRAME_TIME_S = 10.0
+"""Longest accepted ``Frame Time`` (0.1 fps): a larger one makes resampling to 30 fps invent
+a thousand frames per file frame."""
+MAX_POSITION = 1e6
+"""Largest accepted |value| of an OFFSET or a position channel, in file units."""
+MAX_ANGLE_DEG = 1e5
+"""Largest accepted |value| of a rotation channel, degrees (unwrapped angles pass)."""
 _FMT = ".12g"
 
 
@@ -114,6 +124,12 @@ def _read_offset(lex: _Lexer, owner: str) -> tuple[float, float, float]:
     x = lex.number(f"the OFFSET x of {owner}")
     y = lex.number(f"the OFFSET y of {owner}")
     z = lex.number(f"the OFFSET z of {owner}")
+    if max(abs(x), abs(y), abs(z)) > MAX_POSITION:
+        raise lex.error(
+            lex.row,
+            f"the OFFSET of {owner} is ({x:g}, {y:g}, {z:g}); each component must be within "
+            f"±{MAX_POSITION:g} file units",
+        )
     return (x, y, z)
 
 
@@ -220,15 +236,27 @@ def _locate_bad_value(lex: _Lexer, rows: list[tuple[int, list[str]]]) -> BvhErro
     return lex.error(None, "a frame value could not be read as a number")  # pragma: no cover
 
 
-def _parse_motion(lex: _Lexer, n_channels: int) -> tuple[FloatArray, float]:
+def _parse_motion(lex: _Lexer, n_channels: int) -> tuple[FloatArray, float, list[int]]:
+    """The frame values ``(N, C)``, the frame rate and each frame row's line number."""
     count_text, frames_line = _header_value(lex, _FRAMES_RE, "Frames: <count>")
     if not _INT_RE.match(count_text) or int(count_text) < 1:
         raise lex.error(frames_line, f"expected a positive frame count, found {count_text!r}")
     n_frames = int(count_text)
+    if n_frames > MAX_FRAMES:
+        raise lex.error(
+            frames_line, f"the file declares {n_frames} frames; at most {MAX_FRAMES} are accepted"
+        )
     time_text, time_line = _header_value(lex, _FRAME_TIME_RE, "Frame Time: <seconds>")
     if not _NUMBER_RE.match(time_text) or not 0.0 < float(time_text) < np.inf:
         raise lex.error(
             time_line, f"expected a positive frame time in seconds, found {time_text!r}"
+        )
+    if not MIN_FRAME_TIME_S <= float(time_text) <= MAX_FRAME_TIME_S:
+        raise lex.error(
+            time_line,
+            f"expected a frame time between {MIN_FRAME_TIME_S:g} and {MAX_FRAME_TIME_S:g} "
+            f"seconds ({1 / MAX_FRAME_TIME_S:g} to {1 / MIN_FRAME_TIME_S:g} fps), "
+            f"found {time_text!r}",
         )
     fps = 1.0 / float(time_text)
     nearest = round(fps)
@@ -270,7 +298,26 @@ def _parse_motion(lex: _Lexer, n_channels: int) -> tuple[FloatArray, float]:
         raise _locate_bad_value(lex, rows) from None
     if not np.all(np.isfinite(values)):
         raise _locate_bad_value(lex, rows)
-    return values.reshape(n_frames, n_channels), fps
+    return values.reshape(n_frames, n_channels), fps, [line for line, _ in rows]
+
+
+def _check_magnitudes(
+    lex: _Lexer, values: FloatArray, channels: list[tuple[str, ...]], lines: list[int]
+) -> None:
+    """A :class:`BvhError` at the first value beyond :data:`MAX_POSITION` (position
+    channels) or :data:`MAX_ANGLE_DEG` (rotation channels)."""
+    names = [c for joint in channels for c in joint]
+    limits = np.array([MAX_POSITION if c in POSITION_CHANNELS else MAX_ANGLE_DEG for c in names])
+    over = np.abs(values) > limits
+    if not over.any():
+        return
+    row, col = (int(k) for k in np.argwhere(over)[0])
+    unit = "file units" if names[col] in POSITION_CHANNELS else "degrees"
+    raise lex.error(
+        lines[row],
+        f"value {col + 1} ({names[col]}) is {values[row, col]:g}; it must be within "
+        f"±{limits[col]:g} {unit}",
+    )
 
 
 def _rotation_layout(channels: tuple[str, ...]) -> tuple[list[int], str]:
