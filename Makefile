@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed-stamp
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
-.PHONY: run test check fmt e2e bench bench-library bench-cli migrate demo clean install system-deps
+.PHONY: run test check fmt e2e fuzz bench bench-library bench-cli migrate demo clean install system-deps
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -40,6 +40,12 @@ fmt: $(STAMP)
 
 e2e: $(STAMP) system-deps
 	$(PY) -m pytest -q -m browser
+
+## schemathesis over the OpenAPI document, in-process (no network), anonymous / participant /
+## experimenter, FUZZ_EXAMPLES cases per operation and identity (make test runs 5); stops after 30 min
+FUZZ_EXAMPLES ?= 50
+fuzz: $(STAMP)
+	TS_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) timeout 1800 $(PY) -m pytest -q tests/api/test_schema_fuzz.py
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_cost_matrix.py

@@ -29,6 +29,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "app.commands.stimuli",
     "app.commands.reproduce",
     "app.commands.users",
+    "app.commands.check_deploy",
 )
 
 EXIT_OK = 0

@@ -12,6 +12,8 @@ from fastapi.responses import HTMLResponse, JSONResponse, Response
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from app.security_headers import add_missing
+
 logger = logging.getLogger(__name__)
 PROBLEM_JSON = "application/problem+json"
 
@@ -130,7 +132,7 @@ async def _http_error(request: Request, exc: Exception) -> Response:
 
 async def _unexpected_error(request: Request, exc: Exception) -> Response:
     logger.exception("unhandled error on %s %s", request.method, request.url.path, exc_info=exc)
-    return _problem(
+    response = _problem(
         request,
         500,
         "Internal error",
@@ -138,6 +140,9 @@ async def _unexpected_error(request: Request, exc: Exception) -> Response:
         "Something went wrong on our side. Nothing was saved from this request.",
         [],
     )
+    # Starlette sends this from outside the middleware stack: add the headers here
+    add_missing(response.headers, request.app.state.settings.hsts_max_age_s)
+    return response
 
 
 def install_error_handlers(app: FastAPI) -> None:
@@ -149,7 +154,8 @@ def install_error_handlers(app: FastAPI) -> None:
 
 
 class BodySizeLimit:
-    """Refuse request bodies larger than ``max_bytes`` (declared or streamed) with 413."""
+    """Refuse request bodies larger than ``max_bytes`` with 413: a declared Content-Length
+    before anything is read, a chunked (undeclared) body as soon as it goes over."""
 
     def __init__(
         self,
@@ -180,17 +186,32 @@ class BodySizeLimit:
                     await self._reject(scope, receive, send, declared, limit)
                     return
         seen = 0
+        too_large = False
+        started = False
 
         async def limited_receive() -> Message:
-            nonlocal seen
+            nonlocal seen, too_large
             message = await receive()
             if message["type"] == "http.request":
                 seen += len(message.get("body", b""))
                 if seen > limit:
+                    too_large = True
                     raise PayloadTooLargeError(self._detail(seen, limit))
             return message
 
-        await self.app(scope, limited_receive, send)
+        async def checked_send(message: Message) -> None:
+            # FastAPI turns any error while it reads a body into "400 error parsing the body";
+            # a body that went over the limit is answered 413 whatever the route made of it
+            nonlocal started
+            if message["type"] == "http.response.start" and too_large:
+                started = True
+                await self._reject(scope, receive, send, seen, limit)
+                return
+            if started:
+                return  # the rest of the replaced response
+            await send(message)
+
+        await self.app(scope, limited_receive, checked_send)
 
     def _detail(self, size: int, limit: int) -> str:
         return f"the request body has {size} bytes; at most {limit} are accepted"

@@ -6,10 +6,12 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
 
-from fastapi import FastAPI, Request
+from fastapi import Depends, FastAPI, Request
+from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 from jinja2 import Environment, FileSystemLoader, select_autoescape
 
+from app.api_schema import install_openapi
 from app.errors import BodySizeLimit, install_error_handlers
 from app.experimenter import (
     accounts_pages,
@@ -19,9 +21,11 @@ from app.experimenter import (
 )
 from app.experimenter import labelling_pages as labelling
 from app.experimenter import pages as dashboard
-from app.experimenter.auth import install_auth
+from app.experimenter.audit_trail import AuditTrail
+from app.experimenter.auth import current_experimenter, install_auth
 from app.participant import api
 from app.participant import pages as participant
+from app.security_headers import SecurityHeaders
 from app.settings import Settings, get_settings
 from app.storage.db import make_engine, make_sessionmaker
 from app.study.study_file import load_study
@@ -55,8 +59,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         title="transition-study",
         summary="Participant pages and JSON API of the transition perception study.",
         lifespan=lifespan,
-        docs_url=None,
+        docs_url=None,  # Swagger UI loads scripts from a CDN, which the CSP forbids
         redoc_url=None,
+        openapi_url=None,  # served below: in production only to logged-in experimenters
     )
     app.state.settings = settings
     app.state.engine = engine
@@ -80,7 +85,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         upload_paths=(labelling.UPLOAD_PATH,),
         upload_max_bytes=labelling.MAX_UPLOAD_BYTES,
     )
+    app.add_middleware(AuditTrail)
+    app.add_middleware(SecurityHeaders, hsts_seconds=settings.hsts_max_age_s)
     app.mount("/static", StaticFiles(directory=PACKAGE_DIR / "static"), name="static")
+    _add_openapi_route(app, settings)
+    install_openapi(app)
     app.include_router(api.router)
     app.include_router(study_form_pages.router)  # before /dashboard/studies/{study_id}
     app.include_router(accounts_pages.router)
@@ -93,3 +102,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(labelling.api)
     app.include_router(participant.router)
     return app
+
+
+def _add_openapi_route(app: FastAPI, settings: Settings) -> None:
+    """``GET /openapi.json``: public in development and tests, experimenters only in production."""
+    guard = [Depends(current_experimenter)] if settings.production else []
+
+    @app.get("/openapi.json", include_in_schema=False, dependencies=guard)
+    def read_openapi() -> JSONResponse:
+        return JSONResponse(app.openapi(), headers={"Cache-Control": "no-store"})

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ipaddress
 import os
 from functools import lru_cache
 from pathlib import Path
@@ -11,6 +12,26 @@ from pydantic import Field, SecretStr, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 DEV_SECRET = "dev-only-change-me"
+HSTS_DEFAULT_S = 365 * 24 * 3600
+
+Network = ipaddress.IPv4Network | ipaddress.IPv6Network
+
+
+def parse_networks(text: str) -> tuple[Network, ...]:
+    """Comma-separated addresses or CIDR networks (``"10.0.0.1, 192.168.0.0/24"``).
+
+    Raises ``ValueError`` naming the entry that is not an address or a network."""
+    networks: list[Network] = []
+    for entry in (e.strip() for e in text.split(",")):
+        if not entry:
+            continue
+        try:
+            networks.append(ipaddress.ip_network(entry, strict=False))
+        except ValueError as exc:
+            raise ValueError(f"{entry!r} is not an IP address or network ({exc})") from exc
+    return tuple(networks)
+
+
 PACKAGED_DEMO_STUDY = Path(__file__).resolve().parent / "studies" / "demo.toml"
 
 
@@ -41,7 +62,12 @@ class Settings(BaseSettings):
     study_file: Path = PACKAGED_DEMO_STUDY
     data_dir: Path = DEFAULT_DATA_DIR
     max_body_bytes: int = Field(default=64 * 1024, ge=1024)
-    cookie_secure: bool = False
+    cookie_secure: bool | None = None
+    """Send cookies only over HTTPS; default on in production, off otherwise."""
+    hsts_seconds: int | None = Field(default=None, ge=0, le=2 * 365 * 24 * 3600)
+    """Strict-Transport-Security max-age, seconds; default one year in production, else 0."""
+    trusted_proxies: str = ""
+    """Comma-separated addresses/networks of reverse proxies whose X-Forwarded-For is trusted."""
     sqlite_busy_timeout_ms: int = Field(default=30_000, ge=0)
 
     @model_validator(mode="after")
@@ -56,7 +82,29 @@ class Settings(BaseSettings):
             )
         if self.environment == "production" and len(self.secret_key.get_secret_value()) < 32:
             raise ValueError("TS_SECRET_KEY must be at least 32 characters in production")
+        parse_networks(self.trusted_proxies)  # a typo is an error at start-up, not later
         return self
+
+    @property
+    def production(self) -> bool:
+        return self.environment == "production"
+
+    @property
+    def secure_cookies(self) -> bool:
+        """Whether cookies carry the Secure flag (``TS_COOKIE_SECURE``, default production)."""
+        return self.production if self.cookie_secure is None else self.cookie_secure
+
+    @property
+    def hsts_max_age_s(self) -> int:
+        """The HSTS max-age in seconds (``TS_HSTS_SECONDS``, default 1 year in production)."""
+        if self.hsts_seconds is not None:
+            return self.hsts_seconds
+        return HSTS_DEFAULT_S if self.production else 0
+
+    @property
+    def trusted_proxy_networks(self) -> tuple[Network, ...]:
+        """``TS_TRUSTED_PROXIES`` parsed (empty: forwarded headers are never trusted)."""
+        return parse_networks(self.trusted_proxies)
 
     @property
     def stimuli_dir(self) -> Path:

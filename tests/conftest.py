@@ -36,7 +36,7 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     from fastapi.testclient import TestClient
 
-from fake_clips import CLIP_FRAMES, fake_stimulus_set
+from fake_clips import CLIP_FRAMES, client_time, fake_stimulus_set
 
 ROOT = Path(__file__).resolve().parent.parent
 TEST_SECRET = "test-secret-0123456789abcdef0123456789"
@@ -181,8 +181,8 @@ class Bot:
             "clip_id": clip,
             "frames_drawn": frames_drawn,
             "frames_dropped": CLIP_FRAMES - frames_drawn,
-            "started_at": "2026-01-01T10:00:00.000Z",
-            "ended_at": "2026-01-01T10:00:06.000Z",
+            "started_at": client_time(0.0),
+            "ended_at": client_time(6.0),
             "user_agent": "bot/1.0",
             "screen": {"width": 1920, "height": 1080, "device_pixel_ratio": 1.0},
         }

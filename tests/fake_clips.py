@@ -5,6 +5,7 @@ several conftest.py files are loaded)."""
 from __future__ import annotations
 
 from collections.abc import Mapping
+from datetime import UTC, datetime, timedelta
 from typing import Any
 
 from app.study.stimulus_set import StimulusSet, clip_names
@@ -35,3 +36,12 @@ def fake_stimulus_set(config: StudyConfig, clip_ids: Mapping[str, str]) -> Stimu
         }
     details = {n: {"i": 90, "j": 200} for n in clip_names(config)}
     return StimulusSet(clips=clips, details=details, manifest={"generator": "tests"})
+
+
+_SESSION_START = datetime.now(UTC).replace(microsecond=0)
+
+
+def client_time(offset_s: float = 0.0) -> str:
+    """An ISO 8601 time ``offset_s`` seconds after this test session started, as a browser
+    reports it (the server accepts client times within a day of its own clock)."""
+    return (_SESSION_START + timedelta(seconds=offset_s)).isoformat().replace("+00:00", "Z")

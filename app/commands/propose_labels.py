@@ -53,6 +53,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run(args: argparse.Namespace) -> int:
     """Write the CSV; print how many rows."""
+    from stimuli.csv_cells import spreadsheet_safe
     from stimuli.labels import COLUMNS
     from stimuli.proposals import propose_candidates
     from stimuli.rater import rate_candidates
@@ -69,7 +70,12 @@ def run(args: argparse.Namespace) -> int:
         if args.rate:
             labels = rate_candidates([c[:4] for c in cands], motions)
             for t in labels:
-                w.writerow([t.clip_a, t.i, t.clip_b, t.j, t.label, t.rater, t.note])
+                w.writerow(
+                    [
+                        spreadsheet_safe(v)
+                        for v in (t.clip_a, t.i, t.clip_b, t.j, t.label, t.rater, t.note)
+                    ]
+                )
             n_bad = sum(t.bad for t in labels)
             sys.stdout.write(
                 f"{args.out}: {len(labels)} SYNTHETIC labels by the reference rater "
@@ -78,7 +84,9 @@ def run(args: argparse.Namespace) -> int:
             )
         else:
             for c in cands:
-                w.writerow([c.clip_a, c.i, c.clip_b, c.j, "", "", c.reason])
+                w.writerow(
+                    [spreadsheet_safe(v) for v in (c.clip_a, c.i, c.clip_b, c.j, "", "", c.reason)]
+                )
             sys.stdout.write(
                 f"{args.out}: {len(cands)} candidates; fill the label column with good or bad "
                 f"(delete rows you cannot judge)\n"

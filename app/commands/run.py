@@ -126,5 +126,14 @@ def run(args: argparse.Namespace) -> int:
     sys.stdout.flush()
     import uvicorn
 
-    uvicorn.run("app.main:create_app", factory=True, host=args.host, port=args.port)
+    # proxy_headers=False: uvicorn would otherwise take X-Forwarded-For from 127.0.0.1 as the
+    # client address; the app trusts forwarded headers only from TS_TRUSTED_PROXIES
+    uvicorn.run(
+        "app.main:create_app",
+        factory=True,
+        host=args.host,
+        port=args.port,
+        proxy_headers=False,
+        server_header=False,
+    )
     return 0

@@ -19,10 +19,11 @@ from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError, VerifyMismatchError
 from fastapi import Depends, FastAPI, Request
 from fastapi.responses import RedirectResponse, Response
-from sqlalchemy import delete, select
+from sqlalchemy import delete, or_, select
 from sqlalchemy.orm import Session
 
 from app.errors import AppError, ForbiddenError, InvalidResponseError, NotFoundError, _app_error
+from app.experimenter.audit_trail import note_experimenter
 from app.participant.deps import SessionDep, SettingsDep, raw_token
 from app.security import keyed_hash, same_hash
 from app.settings import Settings
@@ -143,6 +144,19 @@ def _check_lock(row: LoginThrottle | None, now: datetime) -> None:
         )
 
 
+def expire_throttles(session: Session, now: datetime) -> int:
+    """Delete throttle rows that no longer count (no lock in force and the first failure
+    older than ``LOCKOUT``), so the table holds only the last 15 minutes' failures; the number
+    deleted. Not committed."""
+    result = session.execute(
+        delete(LoginThrottle).where(
+            LoginThrottle.first_failure_at <= now - LOCKOUT,
+            or_(LoginThrottle.locked_until.is_(None), LoginThrottle.locked_until <= now),
+        )
+    )
+    return int(getattr(result, "rowcount", 0) or 0)
+
+
 def _record_failure(session: Session, key: str, row: LoginThrottle | None, now: datetime) -> None:
     if row is None:
         row = LoginThrottle(key=key, failures=0, first_failure_at=now)
@@ -176,6 +190,7 @@ def login(
     """Check the password and open a session; 5 failures lock the account+address 15 min."""
     now = now or utcnow()
     key = _throttle_key(username, client)
+    expire_throttles(session, now)
     row = session.get(LoginThrottle, key)
     _check_lock(row, now)
     user = session.scalars(select(Experimenter).where(Experimenter.username == username)).first()
@@ -293,6 +308,7 @@ def current_experimenter(
             )
         raise LoginRequiredError("please log in as an experimenter to open this page")
     record, user = found
+    note_experimenter(user.username)
     unsafe = request.method not in _SAFE_METHODS
     if unsafe and (not submitted or not same_hash(submitted, record.csrf_token)):
         raise CsrfError(

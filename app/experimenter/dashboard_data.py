@@ -16,6 +16,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from app.errors import ConflictError, InvalidResponseError, NotFoundError
+from app.experimenter.audit_trail import mark_written
 from app.participant.assignment import group_counts
 from app.participant.target import target_reached
 from app.settings import Settings
@@ -50,7 +51,9 @@ def audit(
     subject: str | None = None,
     detail: dict[str, Any] | None = None,
 ) -> AuditEntry:
-    """Add an audit-log row (committed by the caller's transaction)."""
+    """Add an audit-log row (committed by the caller's transaction); the request's generic
+    row of :mod:`app.experimenter.audit_trail` is then left out."""
+    mark_written()
     entry = AuditEntry(
         actor=actor, action=action, study_id=study_id, subject=subject, detail=detail or {}
     )

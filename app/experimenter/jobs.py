@@ -16,6 +16,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -33,6 +34,43 @@ from app.experimenter.motion_library import library, library_dir, load_motion, m
 
 logger = logging.getLogger(__name__)
 JOB_KINDS: tuple[str, ...] = ("propose", "fit", "crossval", "stimuli")
+MAX_NU = 1000.0
+"""Largest velocity weight a job accepts (the paper's sweep goes to 100)."""
+
+
+class JobParams(BaseModel):
+    """The parameters a job may be given; every number finite and in range."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    nu: float | None = Field(default=None, ge=0.0, le=MAX_NU)
+    rater: str | None = Field(default=None, max_length=64)
+    fit_job: str | None = Field(default=None, pattern=r"^j_[0-9a-f]{12}$")
+    motion: str | None = Field(default=None, max_length=120)
+    second_motion: str | None = Field(default=None, max_length=120)
+    per_pair: int | None = Field(default=None, ge=1, le=100)
+    seed: int | None = Field(default=None, ge=0, le=2**32 - 1)
+
+
+def checked_params(params: Mapping[str, Any]) -> dict[str, Any]:
+    """``params`` validated (numbers parsed from form text); InvalidResponseError naming the
+    parameter otherwise. Unset parameters are left out."""
+    try:
+        parsed = JobParams.model_validate(dict(params))
+    except ValidationError as exc:
+        errors = [
+            {
+                "field": ".".join(str(p) for p in e["loc"]),
+                "message": e["msg"],
+                "given": str(e.get("input"))[:100],
+            }
+            for e in exc.errors()
+        ]
+        detail = "; ".join(f"{e['field']}: {e['message']}" for e in errors)
+        raise InvalidResponseError(
+            f"job parameters: {detail}", errors=errors, slug="bad-job-params"
+        ) from exc
+    return parsed.model_dump(exclude_none=True)
 
 
 def start_job(
@@ -47,12 +85,13 @@ def start_job(
     """Record a job and run it in a thread (or inline when ``background`` is false)."""
     if kind not in JOB_KINDS:
         raise InvalidResponseError(f"job kind must be one of {JOB_KINDS}, got {kind!r}")
+    params = checked_params(params)
     with factory() as session:
         job = Job(
             id="j_" + secrets.token_hex(6),
             kind=kind,
             status="queued",
-            params=dict(params),
+            params=params,
             done=0,
             total=0,
             message="queued",
@@ -283,10 +322,19 @@ _RUNNERS: dict[
 
 
 def stimulus_set_file(settings: Settings, job_id: str, file_name: str) -> Path:
-    """A file of a generated stimulus set (only plain names inside its folder)."""
+    """A file of a generated stimulus set: a plain name, a regular file (never a symlink) that
+    resolves inside the set's folder; :class:`NotFoundError` for anything else."""
+    missing = NotFoundError(f"job {job_id!r} has no file {file_name!r}", slug="unknown-file")
     if not re.match(r"^[A-Za-z0-9_.-]{1,120}$", file_name) or file_name.startswith("."):
-        raise NotFoundError(f"there is no file {file_name!r}", slug="unknown-file")
-    path = settings.data_dir / "stimulus_sets" / job_id / file_name
-    if not re.match(r"^j_[0-9a-f]{12}$", job_id) or not path.is_file():
-        raise NotFoundError(f"job {job_id!r} has no file {file_name!r}", slug="unknown-file")
+        raise missing
+    if not re.match(r"^j_[0-9a-f]{12}$", job_id):
+        raise missing
+    folder = settings.data_dir / "stimulus_sets" / job_id
+    path = folder / file_name
+    try:
+        inside = path.resolve(strict=True).is_relative_to(folder.resolve(strict=True))
+    except (OSError, RuntimeError):  # missing, or a symlink loop
+        raise missing from None
+    if path.is_symlink() or folder.is_symlink() or not inside or not path.is_file():
+        raise missing
     return path

@@ -9,12 +9,14 @@ from fastapi import APIRouter, Depends, Request
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from starlette.concurrency import run_in_threadpool
 
-from app.errors import AppError, InvalidResponseError
+from app.errors import AppError
 from app.experimenter import jobs, motion_library
 from app.experimenter import labelling as svc
+from app.experimenter.audit_trail import ReadsStudyData
 from app.experimenter.auth import CurrentExperimenter, current_experimenter
 from app.experimenter.pages import FormDep, render, see_other
 from app.participant.deps import SessionDep, SettingsDep
+from app.request_params import RowId
 
 router = APIRouter(tags=["experimenter"])
 api = APIRouter(
@@ -111,7 +113,7 @@ def next_label(user: CurrentExperimenter, session: SessionDep) -> Response:
 
 @router.get("/dashboard/labelling/candidates/{candidate_id}", response_class=HTMLResponse)
 def show_candidate(
-    candidate_id: int, request: Request, user: CurrentExperimenter, session: SessionDep
+    candidate_id: RowId, request: Request, user: CurrentExperimenter, session: SessionDep
 ) -> HTMLResponse:
     """Play one proposed transition; mark it good (G), bad (B) or skip (S)."""
     from sqlalchemy import select
@@ -129,7 +131,7 @@ def show_candidate(
 
 @router.post("/dashboard/labelling/candidates/{candidate_id}")
 def submit_label(
-    candidate_id: int, user: CurrentExperimenter, session: SessionDep, form: FormDep
+    candidate_id: RowId, user: CurrentExperimenter, session: SessionDep, form: FormDep
 ) -> Response:
     """Store this rater's label, then go to the next unlabelled candidate."""
     svc.save_label(
@@ -140,7 +142,7 @@ def submit_label(
 
 @api.get("/candidates/{candidate_id}/clip")
 def read_candidate_clip(
-    candidate_id: int, session: SessionDep, settings: SettingsDep
+    candidate_id: RowId, session: SessionDep, settings: SettingsDep
 ) -> JSONResponse:
     """Player JSON of a candidate transition (a few seconds around the cut)."""
     cand = svc.candidate(session, candidate_id)
@@ -175,12 +177,7 @@ def submit_job(
     """Start a background job: propose, fit, crossval or stimuli."""
     kind = form.get("kind", "")
     params: dict[str, Any] = {}
-    try:
-        if form.get("nu"):
-            params["nu"] = float(form["nu"])
-    except ValueError as exc:
-        raise InvalidResponseError("nu must be a number", slug="bad-nu") from exc
-    for name in ("rater", "fit_job", "motion", "second_motion"):
+    for name in ("nu", "rater", "fit_job", "motion", "second_motion"):
         if form.get(name):
             params[name] = form[name]
     started = jobs.start_job(
@@ -214,7 +211,7 @@ def read_job(job_id: str, session: SessionDep) -> JSONResponse:
     )
 
 
-@router.get("/dashboard/stimulus-sets/{job_id}/{file_name}")
+@router.get("/dashboard/stimulus-sets/{job_id}/{file_name}", dependencies=[ReadsStudyData])
 def download_stimulus_file(
     job_id: str, file_name: str, user: CurrentExperimenter, settings: SettingsDep
 ) -> Response:

@@ -13,6 +13,7 @@ from fastapi import APIRouter, Depends, Request
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 from starlette.concurrency import run_in_threadpool
 
+from app.client_address import client_address
 from app.errors import AppError, ConflictError
 from app.experimenter import dashboard_data as data
 from app.experimenter.auth import (
@@ -40,16 +41,9 @@ api = APIRouter(
     tags=["experimenter"],
     dependencies=[Depends(current_experimenter)],
 )
-CSP = (
-    "default-src 'self'; img-src 'self' data:; style-src 'self'; script-src 'self'; "
-    "object-src 'none'; base-uri 'none'; form-action 'self'; frame-ancestors 'none'"
-)
-PAGE_HEADERS = {
-    "Cache-Control": "no-store",
-    "X-Frame-Options": "DENY",
-    "X-Content-Type-Options": "nosniff",
-    "Referrer-Policy": "same-origin",
-}
+PAGE_HEADERS = {"Cache-Control": "no-store"}
+"""Experimenter pages are never cached; the security headers come from
+:class:`app.security_headers.SecurityHeaders` on every response."""
 
 
 def render(
@@ -60,13 +54,12 @@ def render(
     status_code: int = 200,
     **context: Any,
 ) -> HTMLResponse:
-    """An experimenter page (no caching, no framing, scripts only from this site)."""
+    """An experimenter page (not cached; framing and foreign scripts are refused for every
+    response by :class:`app.security_headers.SecurityHeaders`)."""
     html = request.app.state.templates.get_template(f"dashboard/{template}").render(
         request=request, user=user, csrf_token=user.csrf_token if user else "", **context
     )
-    return HTMLResponse(
-        html, status_code=status_code, headers={**PAGE_HEADERS, "Content-Security-Policy": CSP}
-    )
+    return HTMLResponse(html, status_code=status_code, headers=PAGE_HEADERS)
 
 
 def see_other(url: str) -> RedirectResponse:
@@ -104,7 +97,7 @@ def _login_page(
         token,
         httponly=True,
         samesite="strict",
-        secure=settings.cookie_secure,
+        secure=settings.secure_cookies,
         path="/dashboard/login",
     )
     return response
@@ -126,7 +119,7 @@ def submit_login(
     next_path = safe_next(form.get("next"))
     if not cookie or not submitted or not same_hash(cookie, submitted):
         raise CsrfError("the login form expired; reload the page and log in again")
-    client = request.client.host if request.client else "unknown"
+    client = client_address(request, settings.trusted_proxy_networks)
     try:
         result = login(
             session, settings, form.get("username", ""), form.get("password", ""), client=client
@@ -140,7 +133,7 @@ def submit_login(
         max_age=int(SESSION_MAX.total_seconds()),
         httponly=True,
         samesite="strict",
-        secure=settings.cookie_secure,
+        secure=settings.secure_cookies,
         path="/",
     )
     response.delete_cookie(LOGIN_CSRF_COOKIE, path="/dashboard/login")

@@ -7,6 +7,7 @@ from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse, Response
 
 from app.experimenter import dashboard_data as data
+from app.experimenter.audit_trail import ReadsStudyData
 from app.experimenter.auth import (
     CurrentExperimenter,
 )
@@ -17,7 +18,11 @@ from app.study.catalog import get_study
 router = APIRouter(tags=["experimenter"])
 
 
-@router.get("/dashboard/studies/{study_id}/participants", response_class=HTMLResponse)
+@router.get(
+    "/dashboard/studies/{study_id}/participants",
+    response_class=HTMLResponse,
+    dependencies=[ReadsStudyData],
+)
 def show_participants(
     study_id: str, request: Request, user: CurrentExperimenter, session: SessionDep
 ) -> HTMLResponse:
@@ -27,7 +32,11 @@ def show_participants(
     return render(request, "participants.html", user, study=study, rows=rows)
 
 
-@router.get("/dashboard/studies/{study_id}/participants/{participant_id}")
+@router.get(
+    "/dashboard/studies/{study_id}/participants/{participant_id}",
+    response_class=HTMLResponse,
+    dependencies=[ReadsStudyData],
+)
 def show_participant(
     study_id: str,
     participant_id: str,

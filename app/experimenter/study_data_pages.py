@@ -9,6 +9,7 @@ from fastapi import APIRouter, Depends, Request
 from fastapi.responses import HTMLResponse, Response
 
 from app.errors import NotFoundError
+from app.experimenter.audit_trail import ReadsStudyData
 from app.experimenter.auth import (
     CurrentExperimenter,
     current_experimenter,
@@ -47,7 +48,11 @@ def download_zip(
     )
 
 
-@router.get("/dashboard/studies/{study_id}/report", response_class=HTMLResponse)
+@router.get(
+    "/dashboard/studies/{study_id}/report",
+    response_class=HTMLResponse,
+    dependencies=[ReadsStudyData],
+)
 def show_report(
     study_id: str, request: Request, user: CurrentExperimenter, session: SessionDep
 ) -> HTMLResponse:

@@ -2,17 +2,38 @@
 
 from __future__ import annotations
 
+from datetime import UTC, datetime, timedelta
 from typing import Annotated
 
-from pydantic import AwareDatetime, BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, AwareDatetime, BaseModel, ConfigDict, Field
 
 Likert = Annotated[int, Field(ge=0, le=4, strict=True)]
 IdempotencyKey = Annotated[str, Field(min_length=8, max_length=128, pattern=r"^[A-Za-z0-9_.:-]+$")]
 ReactionMs = Annotated[int, Field(ge=0, le=86_400_000, strict=True)]
+CLIENT_CLOCK_WINDOW = timedelta(days=1)
+"""How far a browser's clock may be from the server's (time zones are at most 14 h off)."""
+
+
+def _near_server_clock(value: datetime) -> datetime:
+    now = datetime.now(UTC)
+    try:
+        off = abs(value - now)  # aware datetimes: compared in UTC without converting first
+    except OverflowError:
+        off = CLIENT_CLOCK_WINDOW * 2
+    if off > CLIENT_CLOCK_WINDOW:
+        raise ValueError(
+            f"must be within {CLIENT_CLOCK_WINDOW.days} day of the server's clock "
+            f"({now.isoformat(timespec='seconds')})"
+        )
+    return value.astimezone(UTC)
+
+
+ClientTime = Annotated[AwareDatetime, AfterValidator(_near_server_clock)]
+"""A time the browser reports: timezone-aware and within a day of the server's clock."""
 
 
 class _Body(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class AnswerIn(_Body):
@@ -59,8 +80,8 @@ class PlaybackIn(_Body):
     clip_id: Annotated[str, Field(min_length=1, max_length=64)]
     frames_drawn: Annotated[int, Field(ge=0, le=1_000_000, strict=True)]
     frames_dropped: Annotated[int, Field(ge=0, le=1_000_000, strict=True)]
-    started_at: AwareDatetime
-    ended_at: AwareDatetime
+    started_at: ClientTime
+    ended_at: ClientTime
     user_agent: Annotated[str, Field(max_length=512)] | None = None
     screen: ScreenIn = ScreenIn()
     idempotency_key: IdempotencyKey | None = None

@@ -68,8 +68,9 @@ def _render(request: Request, template: str, config: StudyConfig, **context: Any
 
 
 @router.get("/", response_class=HTMLResponse)
+@router.head("/", response_class=HTMLResponse, include_in_schema=False)
 def show_index(request: Request) -> HTMLResponse:
-    """A short note for visitors without a study link."""
+    """A short note for visitors without a study link (HEAD too, for uptime probes)."""
     html = request.app.state.templates.get_template("participant/index.html").render(
         request=request
     )
@@ -104,7 +105,7 @@ def start_study(
             max_age=COOKIE_MAX_AGE_S,
             httponly=True,
             samesite="lax",
-            secure=settings.cookie_secure,
+            secure=settings.secure_cookies,
             path="/",
         )
     return response

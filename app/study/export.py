@@ -26,6 +26,7 @@ from app.storage.models import (
 from app.study.catalog import get_study
 from app.study.flow import At, clip_places, parse_at
 from app.study.study_file import StudyConfig
+from stimuli.csv_cells import spreadsheet_safe
 
 Format = Literal["csv", "json"]
 
@@ -434,26 +435,13 @@ def codebook_markdown(book: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
-
-
-def _csv_cell(value: Any) -> Any:
-    """A CSV cell; text a spreadsheet would run as a formula (a participant's user agent
-    starting with ``=``, say) gets a leading apostrophe. Numbers are left as they are."""
-    if value is None:
-        return ""
-    if isinstance(value, str) and value.startswith(_FORMULA_START):
-        return "'" + value
-    return value
-
-
 def _write_csv(path: Path, columns: Iterable[Column], rows: list[dict[str, Any]]) -> None:
     names = [c.name for c in columns]
     with path.open("w", encoding="utf-8", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=names, extrasaction="raise")
         writer.writeheader()
         for row in rows:
-            writer.writerow({k: _csv_cell(v) for k, v in row.items()})
+            writer.writerow({k: spreadsheet_safe(v) for k, v in row.items()})
 
 
 def write_export(

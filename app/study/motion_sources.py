@@ -12,7 +12,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from app.study.study_file import BvhMotion, GeneratedMotion, MotionSpec, StimulusPair
+from app.study.study_file import (
+    MAX_MOTION_FRAMES,
+    BvhMotion,
+    GeneratedMotion,
+    MotionSpec,
+    StimulusPair,
+)
 from stimuli import Motion, load_bvh, resample, synthetic_motion
 from stimuli.activity import trim_idle
 from stimuli.errors import StimuliError
@@ -78,6 +84,12 @@ def load_motion(spec: MotionSpec, *, base_dir: Path, fps: float, field: str) -> 
         kept = trim_idle(at_fps) if spec.trim_idle else at_fps
     except StimuliError as exc:
         raise StudySourceError(f"{field}: {spec.file}: {exc}") from exc
+    if kept.n_frames > MAX_MOTION_FRAMES:
+        raise StudySourceError(
+            f"{field}: {spec.file}: the excerpt has {kept.n_frames} frames at {fps:g} fps; at "
+            f"most {MAX_MOTION_FRAMES} are allowed (its cost matrix grows with the square); "
+            "cut it with start_s/end_s"
+        )
     offset = 0
     if kept is not at_fps:
         offset = int(kept.name.rsplit("[", 1)[1].split(":", 1)[0])

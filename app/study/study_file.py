@@ -47,7 +47,8 @@ class FieldProblem(ValueError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # TOML has inf and nan: no number of a study file may be either
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Page(_Strict):
@@ -77,13 +78,29 @@ class ScreeningQuestion(_Strict):
         return self
 
 
+MAX_MOTION_FRAMES = 3600
+"""Frames one generated motion may have (``duration_s * fps``): its cost matrix against
+another such motion is at most 3600 x 3600 doubles (104 MB), a few seconds of work."""
+
+
 class GeneratedMotion(_Strict):
     """A motion made by ``stimuli.synthetic_motion`` (the demo and the tests)."""
 
     kind: MotionKind
-    seed: int = 0
+    seed: int = Field(default=0, ge=0, le=2**32 - 1)
     duration_s: float = Field(default=12.0, gt=6.0, le=600.0)
     fps: float = Field(default=30.0, gt=0.0, le=240.0)
+
+    @model_validator(mode="after")
+    def _bounded_work(self) -> Self:
+        frames = self.duration_s * self.fps
+        if frames > MAX_MOTION_FRAMES:
+            raise ValueError(
+                f"duration_s * fps = {self.duration_s:g} s * {self.fps:g} fps = {frames:.0f} "
+                f"frames; at most {MAX_MOTION_FRAMES} are allowed (its cost matrix grows with "
+                "the square); shorten the motion or lower its fps"
+            )
+        return self
 
 
 class BvhMotion(_Strict):
@@ -159,9 +176,9 @@ class StimulusPair(_Strict):
     second_motion: MotionSpec | None = None
     original_weights: WeightsSpec = "original"
     optimized_weights: WeightsSpec = "optimized"
-    nu: float | None = Field(default=None, ge=0.0)
-    context_s: float = Field(default=3.0, gt=0.0)
-    min_gap_s: float = Field(default=1.0, ge=0.0)
+    nu: float | None = Field(default=None, ge=0.0, le=1000.0)
+    context_s: float = Field(default=3.0, gt=0.0, le=600.0)
+    min_gap_s: float = Field(default=1.0, ge=0.0, le=600.0)
 
     @model_validator(mode="after")
     def _weights(self) -> Self:
@@ -219,7 +236,7 @@ class StudyConfig(_Strict):
     title: str = Field(min_length=1, max_length=200)  # studies.title is VARCHAR(200)
     contact: str = Field(min_length=1)
     replays_allowed: bool = False
-    abandonment_timeout_minutes: float = Field(default=30.0, gt=0.0)
+    abandonment_timeout_minutes: float = Field(default=30.0, gt=0.0, le=7 * 24 * 60.0)
     completion: Completion
     recruitment: Recruitment = Recruitment()
     consent: ConsentPage

@@ -7,6 +7,7 @@ from collections.abc import Callable
 from typing import Any
 
 import pytest
+from fake_clips import client_time
 
 
 def test_full_run_reaches_completion_code(
@@ -203,8 +204,8 @@ def test_clip_step_needs_one_complete_playthrough(
         "clip_id": clip,
         "frames_drawn": 2,
         "frames_dropped": 0,
-        "started_at": "2026-01-01T10:00:10Z",
-        "ended_at": "2026-01-01T10:00:11Z",
+        "started_at": client_time(10.0),
+        "ended_at": client_time(11.0),
     }
     partial = b.post_json("/api/playback", body, key="partial-0001")
     assert partial.status_code == 201
@@ -234,8 +235,8 @@ def test_playback_records_are_idempotent_and_replays_refused(
         "clip_id": clip,
         "frames_drawn": 6,
         "frames_dropped": 0,
-        "started_at": "2026-01-01T10:00:10Z",
-        "ended_at": "2026-01-01T10:00:16Z",
+        "started_at": client_time(10.0),
+        "ended_at": client_time(16.0),
     }
     resp = b.post_json("/api/playback", body, key="replay-0001")
     assert resp.status_code == 409
@@ -243,7 +244,9 @@ def test_playback_records_are_idempotent_and_replays_refused(
     wrong = b.post_json("/api/playback", {**body, "frames_drawn": "six"}, key="replay-0002")
     assert wrong.status_code == 422
     naive = b.post_json(
-        "/api/playback", {**body, "started_at": "2026-01-01T10:00:10"}, key="replay-0003"
+        "/api/playback",
+        {**body, "started_at": client_time(10.0).removesuffix("Z")},
+        key="replay-0003",
     )
     assert naive.status_code == 422
     assert counts() == before

@@ -80,3 +80,25 @@ def test_file_errors(tmp_path: Path) -> None:
     bad.write_text("id = [", encoding="utf-8")
     with pytest.raises(StudyFileError, match="not valid TOML"):
         load_study(bad)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (
+            lambda d: d["pairs"][0]["motion"].update(duration_s=600.0, fps=240.0),
+            "144000 frames; at most 3600 are allowed",
+        ),
+        (lambda d: d["pairs"][0].update(nu=float("nan")), "pairs.0.nu"),
+        (lambda d: d["pairs"][0].update(nu=float("inf")), "pairs.0.nu"),
+        (lambda d: d["pairs"][0].update(nu=5000.0), "pairs.0.nu"),
+        (lambda d: d["pairs"][0]["motion"].update(seed=-1), "pairs.0.motion.seed"),
+        (lambda d: d.update(abandonment_timeout_minutes=1e300), "abandonment_timeout_minutes"),
+    ],
+)
+def test_the_work_a_study_file_asks_for_is_bounded(change: Any, message: str) -> None:
+    data = _demo()
+    change(data)
+    with pytest.raises(StudyFileError, match="invalid study file") as info:
+        parse_study(data, source="demo.toml")
+    assert message in str(info.value)
