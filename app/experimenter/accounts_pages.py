@@ -12,6 +12,7 @@ from app.experimenter import accounts as acc
 from app.experimenter.auth import CurrentExperimenter, CurrentUser
 from app.experimenter.pages import FormDep, render, see_other
 from app.participant.deps import SessionDep, SettingsDep
+from app.request_params import RowId
 
 router = APIRouter(tags=["experimenter"])
 
@@ -62,7 +63,7 @@ def submit_invite(
 
 @router.post("/dashboard/accounts/{account_id}/reset", response_class=HTMLResponse)
 def submit_reset(
-    account_id: int,
+    account_id: RowId,
     request: Request,
     user: CurrentExperimenter,
     session: SessionDep,
@@ -75,7 +76,11 @@ def submit_reset(
 
 @router.post("/dashboard/accounts/{account_id}/disabled")
 def submit_disabled(
-    account_id: int, request: Request, user: CurrentExperimenter, session: SessionDep, form: FormDep
+    account_id: RowId,
+    request: Request,
+    user: CurrentExperimenter,
+    session: SessionDep,
+    form: FormDep,
 ) -> Response:
     """Disable (``state=on``) or enable (``state=off``) an account."""
     try:

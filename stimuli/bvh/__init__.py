@@ -198,7 +198,8 @@ def load_bvh(
         For every malformed input (unreadable, binary or non-UTF-8 data, missing or unknown
         keywords, bad, non-finite or missing numbers, wrong row lengths, frame count not
         matching the rows, duplicate joint names, a frame time, frame count or value beyond
-        the bounds above) and a bad ``unit``. The message names the file and line and what was expected versus found.
+        the bounds above) and a bad ``unit``. The message names the file and line and what
+        was expected versus found.
     UnknownJointError
         When ``role_map`` gives a role that does not exist, or its file is malformed.
     """

@@ -176,6 +176,9 @@ def test_every_kind_of_response_carries_the_security_headers(
         assert "strict-transport-security" not in resp.headers  # not production
     assert responses["500"].status_code == 500
     assert responses["consent page"].status_code == 200
+    # the CSP forbids javascript: URLs, so the error page's "Go back" is a script file
+    assert "javascript:" not in responses["404 page"].text
+    assert '<script src="/static/js/back.js">' in responses["404 page"].text
 
 
 # 5 ------------------------------------------------------------------ production defaults
