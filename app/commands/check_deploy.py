@@ -6,11 +6,10 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from pydantic import ValidationError
-
-from app.settings import DEV_SECRET, Settings
+if TYPE_CHECKING:
+    from app.settings import Settings
 
 MIN_HSTS_S = 180 * 24 * 3600
 MAX_SAFE_BODY_BYTES = 10 * 1024 * 1024
@@ -32,6 +31,8 @@ def register(subparsers: Any) -> None:
 
 def deploy_problems(settings: Settings, environ: dict[str, str] | None = None) -> list[str]:
     """One line per unsafe setting (empty when the deployment is safe)."""
+    from app.settings import DEV_SECRET
+
     environ = dict(os.environ) if environ is None else environ
     problems: list[str] = []
     if not settings.production:
@@ -76,6 +77,10 @@ def deploy_problems(settings: Settings, environ: dict[str, str] | None = None) -
 
 
 def check_deploy(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
+    from app.settings import Settings
+
     del args
     try:
         settings = Settings()
