@@ -102,3 +102,16 @@ def test_the_work_a_study_file_asks_for_is_bounded(change: Any, message: str) ->
     with pytest.raises(StudyFileError, match="invalid study file") as info:
         parse_study(data, source="demo.toml")
     assert message in str(info.value)
+
+
+def test_a_bvh_excerpt_longer_than_the_bound_is_refused(tmp_path: Path) -> None:
+    from app.study.motion_sources import StudySourceError, load_motion
+    from app.study.study_file import MAX_MOTION_FRAMES, BvhMotion
+    from stimuli import save_bvh, synthetic_motion
+
+    save_bvh(synthetic_motion("walk", seed=1, duration_s=9.0, fps=30.0), tmp_path / "w.bvh")
+    spec = BvhMotion(file="w.bvh", trim_idle=False)
+    ok = load_motion(spec, base_dir=tmp_path, fps=30.0, field="pairs.0.motion")
+    assert ok.motion.n_frames <= MAX_MOTION_FRAMES
+    with pytest.raises(StudySourceError, match=f"at most {MAX_MOTION_FRAMES} are allowed"):
+        load_motion(spec, base_dir=tmp_path, fps=500.0, field="pairs.0.motion")
