@@ -108,6 +108,23 @@
     };
   }
 
+  // Scroll so the controls row and the whole canvas are on screen (the canvas first when both
+  // cannot be): the CSS sizes the canvas to leave the controls room, so normally both fit.
+  function bringIntoView(canvas, controls) {
+    const margin = 8;  // CSS px
+    const top = (controls || canvas).getBoundingClientRect().top;
+    const rect = canvas.getBoundingClientRect();
+    const height = window.innerHeight;
+    let by = 0;
+    if (rect.bottom - top <= height - 2 * margin) {
+      if (top < margin) by = top - margin;
+      else if (rect.bottom > height - margin) by = rect.bottom - (height - margin);
+    } else if (rect.top < 0 || rect.bottom > height) {
+      by = rect.top - Math.max(0, (height - rect.height) / 2);
+    }
+    if (by !== 0) window.scrollBy({ top: by, left: 0, behavior: "instant" });
+  }
+
   async function fetchClip(url) {
     let delay = 250;
     for (let attempt = 1; attempt <= 6; attempt += 1) {
@@ -152,6 +169,7 @@
     playButton.addEventListener("click", () => {
       playButton.disabled = true;
       setStatus(status, "Playing…", false);
+      bringIntoView(canvas, playButton.closest(".controls"));
       player.play();
     });
     canvas.addEventListener("clip-ended", async (event) => {
