@@ -243,12 +243,42 @@ def test_fast_forward_with_playwright_clock_and_screenshots(
     last = canvas_png(page)
     last.save(artifacts / "player-frame-179.png")
     assert_figure_in_frame(last, "final pose")
-    # the figure walked across the fixed camera's view: the pictures differ where it moved
+    # the window follows the figure: it fills most of the canvas height in every frame and
+    # stays near the middle, while the floor slides by under it
+    for name, image in (("poster", first), ("mid-clip", middle), ("final pose", last)):
+        box = figure_pixels(image)[2]
+        assert box is not None
+        assert box[3] - box[1] >= 0.35 * image.size[1], (name, box, image.size)
+        assert abs((box[0] + box[2]) / 2 - image.size[0] / 2) < 0.2 * image.size[0], (name, box)
+    assert first.crop((0, first.size[1] - 40, first.size[0], first.size[1])).tobytes() != (
+        last.crop((0, last.size[1] - 40, last.size[0], last.size[1])).tobytes()
+    ), "the floor did not move under the figure"
+    page.screenshot(path=str(artifacts / "player-page.png"))
+
+
+def test_clip_framing_shows_the_whole_walk_in_one_fixed_window(
+    walk_site: PlayerSite, artifacts: Path
+) -> None:
+    page = walk_site.page
+    page.clock.install(time=datetime(2026, 1, 1, tzinfo=UTC))
+    walk_site.open()
+    page.evaluate("document.getElementById('player').dataset.framing = 'clip'")
+    walk_site.load("walk")
+    page.clock.pause_at(datetime(2026, 1, 1, 0, 0, 10, tzinfo=UTC))
+    first = canvas_png(page)
+    page.evaluate("player.play()")
+    page.clock.run_for(6500)
+    assert len(walk_site.ended()) == 1
+    last = canvas_png(page)
+    last.save(artifacts / "player-clip-framing-end.png")
+    assert_figure_in_frame(first, "poster, clip framing")
+    assert_figure_in_frame(last, "final pose, clip framing")
     b0, b1 = figure_pixels(first)[2], figure_pixels(last)[2]
     assert b0 is not None
     assert b1 is not None
+    # the figure walks across the fixed window, and is much smaller than with figure framing
     assert abs((b0[0] + b0[2]) / 2 - (b1[0] + b1[2]) / 2) > 0.25 * first.size[0], (b0, b1)
-    page.screenshot(path=str(artifacts / "player-page.png"))
+    assert b0[3] - b0[1] < 0.25 * first.size[1], b0
 
 
 def test_nothing_is_painted_before_the_clip_is_loaded_and_preload_caches(

@@ -3,8 +3,9 @@
  *
  * Draws a "transition-study/player-clip" version 1 JSON (docs/interfaces.md) on a Canvas 2D:
  * shaded capsule limbs and a shaded head, depth-sorted, over a perspective checkerboard floor
- * with a soft shadow, from a fixed 3/4 camera that frames the whole clip (every point of every
- * frame, whatever the canvas size).
+ * with a soft shadow, from a fixed 3/4 camera; the canvas shows a window of that camera's picture
+ * framed on the figure, moving at a constant rate over the clip (data-framing="clip": the whole
+ * clip at once), whatever the canvas size.
  *
  * Timing follows the clock, not the screen: at time t after the first painted frame the clip
  * frame is floor(t * fps); a 60 Hz and a 144 Hz screen show the same motion in the same time.
@@ -259,7 +260,7 @@
    * A fixed perspective camera for the clip: position from the bounds and a 3/4 view; the
    * focal length and image shift are fitted to the canvas so the bounds fill it with a margin.
    */
-  function makeCamera(clip, data, figure) {
+  function makeCamera(clip, data, figure, framing) {
     var b = clip.bounds;
     var pad = Math.max.apply(null, figure.radii) + 0.06;
     var lo = [b.min[0] - pad, b.min[1] - 0.02, b.min[2] - pad];
@@ -290,6 +291,8 @@
       focal: 1, cx: 0, cy: 0, width: 1, height: 1,
     };
     cam.box = imageBox(cam, clip, data, pad);
+    cam.track = framing === "clip" ? clipTrack(cam.box) : figureTrack(cam, clip, data, pad);
+    cam.nFrames = clip.n_frames;
     return cam;
   }
 
@@ -318,20 +321,91 @@
     return [x0, x1, y0 - 0.03 * (y1 - y0), y1];
   }
 
+  /**
+   * The figure's framing over the clip: a crop window of fixed size whose centre moves at a
+   * constant rate (the least-squares line through the figure's image-box centres, frame by
+   * frame), just large enough to hold the figure's box in every frame. The picture is that
+   * of the fixed camera, cropped: perspective and the cut are untouched, and the window never
+   * jumps or accelerates. Returns {ax, bx, ay, by, hx, hy} in image-plane units (centre at
+   * frame f: ax + bx f, ay + by f; half width hx, half height hy).
+   */
+  function figureTrack(cam, clip, data, pad) {
+    var p = clip.points.length, n = clip.n_frames;
+    var stride = Math.max(1, Math.floor(n / 240));
+    var boxes = [];
+    for (var f = 0; f < n; f += stride) boxes.push(f);
+    if (boxes[boxes.length - 1] !== n - 1) boxes.push(n - 1);
+    boxes = boxes.map(function (g) {
+      var x0 = Infinity, x1 = -Infinity, y0 = Infinity, y1 = -Infinity;
+      for (var i = 0; i < p; i++) {
+        var o = (g * p + i) * 3;
+        var v = toCameraSpace(cam, [data[o], data[o + 1], data[o + 2]]);
+        if (v[2] <= NEAR) continue;
+        var x = v[0] / v[2], y = v[1] / v[2], r = pad / v[2];
+        x0 = Math.min(x0, x - r); x1 = Math.max(x1, x + r);
+        y0 = Math.min(y0, y - r); y1 = Math.max(y1, y + r);
+      }
+      return { f: g, cx: (x0 + x1) / 2, cy: (y0 - 0.03 * (y1 - y0) + y1) / 2, x0: x0, x1: x1, y0: y0 - 0.03 * (y1 - y0), y1: y1 };
+    }).filter(function (b) { return isFinite(b.x0); });
+    var m = boxes.length, sf = 0, sff = 0, sx = 0, sfx = 0, sy = 0, sfy = 0;
+    boxes.forEach(function (b) { sf += b.f; sff += b.f * b.f; sx += b.cx; sfx += b.f * b.cx; sy += b.cy; sfy += b.f * b.cy; });
+    var den = m * sff - sf * sf;
+    var bx = den > 0 ? (m * sfx - sf * sx) / den : 0, by = den > 0 ? (m * sfy - sf * sy) / den : 0;
+    var ax = (sx - bx * sf) / m, ay = (sy - by * sf) / m;
+    var hx = 0, hy = 0;
+    boxes.forEach(function (b) {
+      var cx = ax + bx * b.f, cy = ay + by * b.f;
+      hx = Math.max(hx, cx - b.x0, b.x1 - cx);
+      hy = Math.max(hy, cy - b.y0, b.y1 - cy);
+    });
+    return { ax: ax, bx: bx, ay: ay, by: by, hx: hx, hy: hy };
+  }
+
+  /** The whole clip in one fixed window (the framing before figure tracking). */
+  function clipTrack(box) {
+    return {
+      ax: (box[0] + box[1]) / 2, bx: 0, ay: (box[2] + box[3]) / 2, by: 0,
+      hx: (box[1] - box[0]) / 2, hy: (box[3] - box[2]) / 2,
+    };
+  }
+
   function toCameraSpace(cam, p) {
     var q = sub(p, cam.eye);
     return [dot(q, cam.right), dot(q, cam.up), dot(q, cam.forward)];
   }
 
-  /** Fit focal length and shift to a canvas of width x height device pixels. */
+  var MAX_BACKGROUND_PX = 8192; // the pre-rendered floor under the moving window, per side
+
+  /**
+   * Fit the focal length to a canvas of width x height device pixels so the framing window
+   * (cam.track) fills it with a margin, and size the background the window slides over.
+   */
   function fitCamera(cam, width, height) {
-    var x0 = cam.box[0], x1 = cam.box[1], y0 = cam.box[2], y1 = cam.box[3];
-    var margin = 0.06;
-    cam.focal = Math.min(width * (1 - 2 * margin) / (x1 - x0), height * (1 - 2 * margin) / (y1 - y0));
-    cam.cx = width / 2 - cam.focal * (x0 + x1) / 2;
-    cam.cy = height / 2 + cam.focal * (y0 + y1) / 2;
+    var t = cam.track, margin = 0.06;
+    var focal = Math.min(width * (1 - 2 * margin) / (2 * t.hx), height * (1 - 2 * margin) / (2 * t.hy));
+    // the window's path over the clip, in image-plane units (the window is the canvas)
+    var last = Math.max(0, cam.nFrames - 1);
+    var cxs = [t.ax, t.ax + t.bx * last], cys = [t.ay, t.ay + t.by * last];
+    var spanX = Math.abs(cxs[1] - cxs[0]), spanY = Math.abs(cys[1] - cys[0]);
+    // keep the background canvas bounded: zoom out rather than allocate a huge bitmap
+    focal = Math.min(focal, (MAX_BACKGROUND_PX - width) / Math.max(spanX, 1e-9),
+      (MAX_BACKGROUND_PX - height) / Math.max(spanY, 1e-9));
+    cam.focal = focal;
     cam.width = width;
     cam.height = height;
+    var x0 = Math.min(cxs[0], cxs[1]) - width / 2 / focal, y1 = Math.max(cys[0], cys[1]) + height / 2 / focal;
+    cam.bg = {
+      width: Math.ceil(width + focal * spanX), height: Math.ceil(height + focal * spanY),
+      cx: -focal * x0, cy: focal * y1,
+    };
+    cameraAt(cam, 0);
+  }
+
+  /** Point the window at clip frame `frame` (sets the image shift cam.cx, cam.cy). */
+  function cameraAt(cam, frame) {
+    var t = cam.track;
+    cam.cx = cam.width / 2 - cam.focal * (t.ax + t.bx * frame);
+    cam.cy = cam.height / 2 + cam.focal * (t.ay + t.by * frame);
   }
 
   var NEAR = 0.05;
@@ -506,7 +580,9 @@
     this.clip = clip;
     this._data = data;
     this._figure = figureOf(clip, data);
-    this._camera = makeCamera(clip, data, this._figure);
+    // data-framing="clip": the whole clip in one fixed window (the figure is small when it
+    // travels); default "figure": the window follows the figure at a constant rate
+    this._camera = makeCamera(clip, data, this._figure, this.canvas.dataset.framing || "figure");
     this._light = lightDirection(this._camera);
     this._resize(true);
     this._setState("ready");
@@ -544,7 +620,6 @@
     canvas.width = w;
     canvas.height = h;
     this._dpr = dpr;
-    this._bg.width = w; this._bg.height = h;
     this._shadow.width = Math.ceil(w / SHADOW_SCALE); this._shadow.height = Math.ceil(h / SHADOW_SCALE);
     this._shadowSoft.width = this._shadow.width; this._shadowSoft.height = this._shadow.height;
     if (this._camera) {
@@ -579,6 +654,19 @@
 
   // -------------------------------------------------------------- drawing
   Player.prototype._renderBackground = function () {
+    var cam = this._camera, saved = [cam.cx, cam.cy, cam.width, cam.height];
+    this._bg.width = cam.bg.width;
+    this._bg.height = cam.bg.height;
+    cam.cx = cam.bg.cx; cam.cy = cam.bg.cy; cam.width = cam.bg.width; cam.height = cam.bg.height;
+    try {
+      this._paintBackground();
+    } finally {
+      cam.cx = saved[0]; cam.cy = saved[1]; cam.width = saved[2]; cam.height = saved[3];
+    }
+  };
+
+  /** Sky, floor and fog of the whole path of the window, into the background canvas. */
+  Player.prototype._paintBackground = function () {
     var cam = this._camera, g = this._bg.getContext("2d"), w = cam.width, h = cam.height;
     // horizon: the vanishing line of the floor plane
     var fh = unit([cam.forward[0], 0, cam.forward[2]]);
@@ -664,9 +752,10 @@
     if (!clip || !cam) return;
     var self = this;
     var pts = clip.points.map(function (_, i) { return self._point(frame, i); });
+    cameraAt(cam, frame);
     ctx.setTransform(1, 0, 0, 1, 0, 0);
     ctx.globalAlpha = 1;
-    ctx.drawImage(this._bg, 0, 0);
+    ctx.drawImage(this._bg, Math.round(cam.cx - cam.bg.cx), Math.round(cam.cy - cam.bg.cy));
     this._drawShadow(pts);
 
     var items = [];
@@ -855,7 +944,13 @@
     var clip = this.clip;
     if (this._t0 === null) {
       this._t0 = now - this._elapsed;
-      if (this._startedAt === null) this._startedAt = isoNow();
+      if (this._startedAt === null) {
+        this._startedAt = isoNow();
+        // a new playthrough (the Play button, a replay, the Space key): the page may record it
+        this.canvas.dispatchEvent(new CustomEvent("clip-started", {
+          bubbles: true, detail: { clip_id: clip.clip_id, started_at: this._startedAt },
+        }));
+      }
     }
     if (this._lastTick !== null) {
       var gap = now - this._lastTick;
