@@ -208,7 +208,32 @@
     });
   }
 
+  // The copy button of the completion code (the code stays selectable text without JS).
+  function initCopy(button) {
+    const target = document.getElementById(button.dataset.copyTarget);
+    const status = document.getElementById("copy-status");
+    button.addEventListener("click", async () => {
+      const text = target.textContent.trim();
+      let copied = false;
+      try {
+        await navigator.clipboard.writeText(text);
+        copied = true;
+      } catch (err) {
+        const range = document.createRange();
+        range.selectNodeContents(target);
+        const selection = window.getSelection();
+        selection.removeAllRanges();
+        selection.addRange(range);
+        try { copied = document.execCommand("copy"); } catch (err2) { copied = false; }
+      }
+      setStatus(status, copied ? "Copied. Paste it on the recruitment site."
+        : "Select the code and copy it (Ctrl+C or long press).", !copied);
+    });
+  }
+
   document.addEventListener("DOMContentLoaded", () => {
+    const copy = document.getElementById("copy-code");
+    if (copy) initCopy(copy);
     const form = document.getElementById("questionnaire-form");
     if (form) initQuestionnaire(form);
     const canvas = document.getElementById("player");
