@@ -291,7 +291,7 @@ class LiveServer:
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
         )
-        deadline = time.monotonic() + 60  # generous: a loaded 2-core machine
+        deadline = time.monotonic() + 120  # generous: importing the app takes 15 s on a loaded box
         while time.monotonic() < deadline:
             if self.process.poll() is not None:
                 err = self.process.stderr.read().decode() if self.process.stderr else ""
@@ -301,7 +301,8 @@ class LiveServer:
                     return
             except httpx.TransportError:
                 time.sleep(0.05)
-        raise RuntimeError("server did not come up in 60 s")
+        self.kill()  # never leave a server behind that came up too late
+        raise RuntimeError("server did not come up in 120 s")
 
     def kill(self) -> None:
         if self.process is not None and self.process.poll() is None:
