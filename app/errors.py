@@ -9,6 +9,8 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, JSONResponse, Response
+from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import TimeoutError as SQLAlchemyTimeoutError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
@@ -62,12 +64,47 @@ class PayloadTooLargeError(AppError):
     status, title, slug = 413, "Request too large", "payload-too-large"
 
 
+class ServiceBusyError(AppError):
+    """A lock or connection wait timed out; nothing was stored, the client should retry."""
+
+    status, title, slug = 503, "Busy", "busy"
+
+
+BUSY_DETAIL = (
+    "The study server is very busy right now. Nothing was lost; this page tries again by "
+    "itself in a moment."
+)
+# SQLSTATEs of PostgreSQL errors that mean "try again": lock_timeout, statement_timeout,
+# serialization failure, deadlock, too many connections, server shutting down.
+_RETRYABLE_SQLSTATES = frozenset({"55P03", "57014", "40001", "40P01", "53300", "57P01", "57P03"})
+
+
+def is_contention(exc: BaseException) -> bool:
+    """Whether a database error is a lock/timeout/overload a retry can get past."""
+    if isinstance(exc, SQLAlchemyTimeoutError):  # no pooled connection in time
+        return True
+    if not isinstance(exc, OperationalError):
+        return False
+    sqlstate = getattr(exc.orig, "sqlstate", None)
+    if sqlstate is not None:
+        return sqlstate in _RETRYABLE_SQLSTATES
+    message = str(exc.orig).lower()
+    return "database is locked" in message or "database is busy" in message
+
+
 def _is_api(request: Request) -> bool:
     return request.url.path.startswith("/api/")
 
 
 def _problem(
-    request: Request, status: int, title: str, slug: str, detail: str, errors: list[dict[str, Any]]
+    request: Request,
+    status: int,
+    title: str,
+    slug: str,
+    detail: str,
+    errors: list[dict[str, Any]],
+    *,
+    retry_after: int | None = None,
 ) -> Response:
     if _is_api(request):
         body: dict[str, Any] = {
@@ -88,13 +125,32 @@ def _problem(
         code=slug.upper().replace("-", "_"),
         detail=detail,
         contact=contact,
+        retry_after=retry_after,
     )
     return HTMLResponse(html, status_code=status)
 
 
 async def _app_error(request: Request, exc: Exception) -> Response:
     assert isinstance(exc, AppError)
+    if exc.status == 503:
+        return _busy(request, exc.detail)
     return _problem(request, exc.status, exc.title, exc.slug, exc.detail, exc.errors)
+
+
+def _busy(request: Request, detail: str) -> Response:
+    """503 with ``Retry-After``; the HTML page reloads itself after that many seconds."""
+    retry_after = int(getattr(request.app.state.settings, "retry_after_s", 1))
+    response = _problem(request, 503, "Busy", "busy", detail, [], retry_after=retry_after)
+    response.headers["Retry-After"] = str(retry_after)
+    return response
+
+
+async def _database_error(request: Request, exc: Exception) -> Response:
+    """Lock waits and timeouts are 503 (retry); any other database error is a 500."""
+    if is_contention(exc):
+        logger.warning("busy on %s %s: %s", request.method, request.url.path, exc)
+        return _busy(request, BUSY_DETAIL)
+    return await _unexpected_error(request, exc)
 
 
 async def _validation_error(request: Request, exc: Exception) -> Response:
@@ -150,6 +206,8 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(AppError, _app_error)
     app.add_exception_handler(RequestValidationError, _validation_error)
     app.add_exception_handler(StarletteHTTPException, _http_error)
+    app.add_exception_handler(OperationalError, _database_error)
+    app.add_exception_handler(SQLAlchemyTimeoutError, _database_error)
     app.add_exception_handler(Exception, _unexpected_error)
 
 

@@ -6,6 +6,7 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
 
+from anyio import to_thread
 from fastapi import Depends, FastAPI, Request
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
@@ -27,7 +28,7 @@ from app.participant import api
 from app.participant import pages as participant
 from app.security_headers import SecurityHeaders
 from app.settings import Settings, get_settings
-from app.storage.db import make_engine, make_sessionmaker
+from app.storage.db import Database
 from app.study.study_file import load_study
 
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -46,14 +47,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     """A new app bound to ``settings`` (default: from the environment)."""
     settings = settings or get_settings()
     default_contact = load_study(settings.study_file).contact
-    engine = make_engine(settings)
+    database = Database(settings)
 
     @asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
+        # sync routes run in this pool; the database pool has a connection for each thread
+        to_thread.current_default_thread_limiter().total_tokens = settings.thread_pool_size
         try:
             yield
         finally:
-            engine.dispose()
+            database.dispose()
 
     app = FastAPI(
         title="transition-study",
@@ -64,8 +67,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         openapi_url=None,  # served below: in production only to logged-in experimenters
     )
     app.state.settings = settings
-    app.state.engine = engine
-    app.state.sessionmaker = make_sessionmaker(engine)
+    app.state.database = database
+    app.state.engine = database.engine
+    app.state.sessionmaker = database.sessionmaker
     app.state.templates = _templates()
     app.state.contacts = {}
 

@@ -68,7 +68,15 @@ class Settings(BaseSettings):
     """Strict-Transport-Security max-age, seconds; default one year in production, else 0."""
     trusted_proxies: str = ""
     """Comma-separated addresses/networks of reverse proxies whose X-Forwarded-For is trusted."""
-    sqlite_busy_timeout_ms: int = Field(default=30_000, ge=0)
+    # Concurrency: a lock wait (SQLite busy timeout, PostgreSQL lock_timeout) or a statement
+    # that runs longer than these fails the request with 503 + Retry-After, which the study
+    # pages retry by themselves; a thread never waits longer than db_pool_timeout_s for one
+    # of the thread_pool_size + 4 pooled connections.
+    db_lock_timeout_ms: int = Field(default=5_000, ge=100, le=60_000)
+    db_statement_timeout_ms: int = Field(default=15_000, ge=100, le=600_000)
+    db_pool_timeout_s: float = Field(default=10.0, gt=0, le=120)
+    thread_pool_size: int = Field(default=40, ge=4, le=400)
+    retry_after_s: int = Field(default=1, ge=1, le=60)
 
     @model_validator(mode="after")
     def _check_default_secret(self) -> Self:

@@ -259,6 +259,7 @@ class LiveServer:
     settings: Settings
     port: int
     process: subprocess.Popen[bytes] | None = None
+    workers: int = 1  # > 1: served by ``transition-study run --workers N --no-seed``
 
     @property
     def url(self) -> str:
@@ -272,20 +273,15 @@ class LiveServer:
             "TS_SECRET_KEY": self.settings.secret_key.get_secret_value(),
             "TS_ENVIRONMENT": "test",
         }
+        command = [
+            *("-m", "uvicorn", "app.main:create_app", "--factory", "--log-level", "warning"),
+            *("--host", "127.0.0.1", "--port", str(self.port), "--timeout-keep-alive", "30"),
+        ]
+        if self.workers > 1:
+            command = [*("-m", "app.cli", "run", "--no-seed", "--workers", str(self.workers))]
+            command += ["--host", "127.0.0.1", "--port", str(self.port)]
         self.process = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "uvicorn",
-                "app.main:create_app",
-                "--factory",
-                "--host",
-                "127.0.0.1",
-                "--port",
-                str(self.port),
-                "--log-level",
-                "warning",
-            ],
+            [sys.executable, *command],
             cwd=ROOT,
             env=env,
             stdout=subprocess.DEVNULL,
@@ -326,12 +322,13 @@ class LiveServer:
 
 
 @pytest.fixture
-def live_server() -> Iterator[Callable[[Settings], LiveServer]]:
-    """Start uvicorn (a subprocess) for given settings; stopped at teardown."""
+def live_server() -> Iterator[Callable[..., LiveServer]]:
+    """Start uvicorn (a subprocess) for given settings (``workers=N``: N processes through
+    ``transition-study run``); stopped at teardown."""
     servers: list[LiveServer] = []
 
-    def start(settings: Settings) -> LiveServer:
-        server = LiveServer(settings, free_port())
+    def start(settings: Settings, workers: int = 1) -> LiveServer:
+        server = LiveServer(settings, free_port(), workers=workers)
         server.start()
         servers.append(server)
         return server

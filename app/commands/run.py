@@ -32,6 +32,15 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument("--port", type=int, default=8000, help="port (default %(default)s)")
     parser.add_argument("--no-seed", action="store_true", help="do not create the study if absent")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help=(
+            "server processes (uvicorn workers; default %(default)s). More than one needs "
+            "PostgreSQL: each process holds TS_THREAD_POOL_SIZE + 4 database connections"
+        ),
+    )
     parser.set_defaults(handler=run)
 
 
@@ -85,6 +94,21 @@ def links(base: str, study_id: str, test_id: str) -> str:
     )
 
 
+def workers_problem(settings: Settings, workers: int) -> str | None:
+    """Why ``workers`` processes cannot serve ``settings``' database, or None."""
+    from sqlalchemy.engine import make_url
+
+    if not 1 <= workers <= 64:
+        return f"--workers must be between 1 and 64, not {workers}"
+    if workers > 1 and make_url(settings.database_url).get_backend_name() == "sqlite":
+        return (
+            f"--workers {workers} needs PostgreSQL: SQLite has one writer at a time, and "
+            "several processes would only queue on its file lock. Set TS_DATABASE_URL="
+            "postgresql+psycopg://USER:PASSWORD@HOST/DB, or run one worker"
+        )
+    return None
+
+
 def run(args: argparse.Namespace) -> int:
     from sqlalchemy.engine import make_url
 
@@ -97,6 +121,9 @@ def run(args: argparse.Namespace) -> int:
     from stimuli.errors import StimuliError
 
     settings = get_settings()
+    problem = workers_problem(settings, args.workers)
+    if problem is not None:
+        raise CommandError(problem)
     config = load_study(settings.study_file)
     upgrade_database(settings)
     if not args.no_seed:
@@ -135,5 +162,11 @@ def run(args: argparse.Namespace) -> int:
         port=args.port,
         proxy_headers=False,
         server_header=False,
+        workers=args.workers,
+        backlog=4096,  # hundreds of participants may open the link in the same second
+        timeout_keep_alive=30,  # s; longer than browsers and proxies keep idle connections
+        # s; uvicorn kills a worker that does not answer its health ping in time (default 5):
+        # importing the app, or a crowd on a loaded machine, can take longer than that
+        timeout_worker_healthcheck=60,
     )
     return 0

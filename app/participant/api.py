@@ -1,4 +1,5 @@
-"""JSON API used by the study pages: clip data for the player, answers, playback records."""
+"""JSON API used by the study pages: clip data for the player, answers, playback records.
+Each route is one thread-pool call holding one short transaction (read, or write)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from fastapi.responses import JSONResponse, Response
 
 from app.errors import ForbiddenError, InvalidResponseError, NotFoundError
 from app.participant.api_models import PlaybackIn, PlaybackOut, ResponsesIn, ResponsesOut
-from app.participant.deps import CurrentParticipant, SessionDep, SettingsDep
+from app.participant.deps import DatabaseDep, SettingsDep, TokenDep, load_participant
 from app.participant.idempotency import checked_key
 from app.participant.participation import record_playback, visible_stimulus
 from app.participant.responses import save_responses
@@ -34,18 +35,17 @@ def _same_participant(participant: Participant, claimed: str | None) -> None:
 
 
 @router.get("/clips/{clip_id}")
-def read_clip(
-    clip_id: str, participant: CurrentParticipant, session: SessionDep, settings: SettingsDep
-) -> Response:
+def read_clip(clip_id: str, token: TokenDep, db: DatabaseDep, settings: SettingsDep) -> Response:
     """The player clip JSON of a clip of this participant's session (from the first clip step).
 
     Clip ids are random and a clip never changes, so the browser may cache it: the first clip
     page preloads every clip of the session and later pages read them from the HTTP cache.
     """
-    _, config = get_study(session, participant.study_id)
-    stimulus = visible_stimulus(session, participant, config, clip_id)
+    with db.reading() as session:
+        participant = load_participant(session, settings, token, lock=False)
+        _, config = get_study(session, participant.study_id)
+        stimulus = visible_stimulus(session, participant, config, clip_id)
     path = settings.stimuli_dir / participant.study_id / stimulus.file_name
-    session.commit()
     try:
         data = path.read_bytes()
     except FileNotFoundError as exc:
@@ -63,46 +63,52 @@ def read_clip(
 def submit_responses(
     body: ResponsesIn,
     request: Request,
-    participant: CurrentParticipant,
-    session: SessionDep,
+    token: TokenDep,
+    db: DatabaseDep,
+    settings: SettingsDep,
     idempotency_key: KeyHeader = None,
 ) -> JSONResponse:
     """Store every answer of one questionnaire page; a retry with the same key is a no-op."""
-    _same_participant(participant, body.participant_id)
     key = _key(idempotency_key, body.idempotency_key)
     if key is None:
         raise InvalidResponseError(
             "an idempotency key is required (Idempotency-Key header or idempotency_key field)",
             errors=[{"field": "Idempotency-Key", "message": "missing", "given": None}],
         )
-    _, config = get_study(session, participant.study_id)
-    study_id = participant.study_id
+    with db.writing() as session:
+        participant = load_participant(session, settings, token, lock=True)
+        _same_participant(participant, body.participant_id)
+        _, config = get_study(session, participant.study_id)
+        study_id = participant.study_id
 
-    def next_url(at: At) -> str:
-        return str(request.url_for("show_step", study_id=study_id, step_name=at.key).path)
+        def next_url(at: At) -> str:
+            return str(request.url_for("show_step", study_id=study_id, step_name=at.key).path)
 
-    status, out = save_responses(
-        session,
-        participant,
-        config,
-        step_name=body.step,
-        answers=body.answers,
-        key=key,
-        next_url_for=next_url,
-    )
+        status, out = save_responses(
+            session,
+            participant,
+            config,
+            step_name=body.step,
+            answers=body.answers,
+            key=key,
+            next_url_for=next_url,
+        )
     return JSONResponse(out, status_code=status)
 
 
 @router.post("/playback", status_code=201, response_model=PlaybackOut)
 def submit_playback(
     body: PlaybackIn,
-    participant: CurrentParticipant,
-    session: SessionDep,
+    token: TokenDep,
+    db: DatabaseDep,
+    settings: SettingsDep,
     idempotency_key: KeyHeader = None,
 ) -> JSONResponse:
     """Record one playthrough of the current clip (frames drawn/dropped, times, screen)."""
-    _same_participant(participant, body.participant_id)
     key = _key(idempotency_key, body.idempotency_key)
-    _, config = get_study(session, participant.study_id)
-    status, out = record_playback(session, participant, config, body, key=key)
+    with db.writing() as session:
+        participant = load_participant(session, settings, token, lock=True)
+        _same_participant(participant, body.participant_id)
+        _, config = get_study(session, participant.study_id)
+        status, out = record_playback(session, participant, config, body, key=key)
     return JSONResponse(out, status_code=status)

@@ -1,4 +1,7 @@
-"""FastAPI dependencies: settings, a DB session, and the participant behind the token."""
+"""FastAPI dependencies: settings, the database, a DB session (experimenter pages), and the
+participant's token. Participant routes open their own short transactions
+(:class:`~app.storage.db.Database`) and load the participant inside them with
+:func:`load_participant`, so a transaction never spans two thread-pool calls."""
 
 from __future__ import annotations
 
@@ -11,8 +14,9 @@ from sqlalchemy.orm import Session
 
 from app.errors import ForbiddenError, NotFoundError
 from app.participant.participation import is_abandoned, session_expired
-from app.security import TOKEN_COOKIE, keyed_hash, read_token, same_hash
+from app.security import TOKEN_COOKIE, ParticipantToken, keyed_hash, read_token, same_hash
 from app.settings import Settings
+from app.storage.db import Database
 from app.storage.models import Participant, utcnow
 from app.study.catalog import get_study
 
@@ -40,10 +44,18 @@ def raw_token(request: Request) -> str | None:
     return request.cookies.get(TOKEN_COOKIE) or request.headers.get(TOKEN_HEADER)
 
 
-def current_participant(
-    request: Request, session: SessionDep, settings: SettingsDep
-) -> Participant:
-    """The participant whose signed token came with the request (row locked for the request)."""
+def get_database(request: Request) -> Database:
+    """The app's :class:`~app.storage.db.Database` (no I/O: safe on the event loop)."""
+    database: Database = request.app.state.database
+    return database
+
+
+DatabaseDep = Annotated[Database, Depends(get_database)]
+
+
+async def participant_token(request: Request) -> ParticipantToken:
+    """The verified participant token of the request (no database work, no thread)."""
+    settings: Settings = request.app.state.settings
     raw = raw_token(request)
     if raw is None:
         raise ForbiddenError(
@@ -57,9 +69,19 @@ def current_participant(
             "the participant token is not valid (altered, or made by another server)",
             slug="invalid-token",
         )
-    participant = session.scalars(
-        select(Participant).where(Participant.id == token.participant_id).with_for_update()
-    ).one_or_none()
+    return token
+
+
+TokenDep = Annotated[ParticipantToken, Depends(participant_token)]
+
+
+def load_participant(
+    session: Session, settings: Settings, token: ParticipantToken, *, lock: bool
+) -> Participant:
+    """The participant behind ``token``; with ``lock`` its row is locked (PostgreSQL) for
+    the rest of the caller's write transaction."""
+    query = select(Participant).where(Participant.id == token.participant_id)
+    participant = session.scalars(query.with_for_update() if lock else query).one_or_none()
     if participant is None:
         raise NotFoundError(
             f"participant {token.participant_id!r} is unknown", slug="unknown-participant"
@@ -73,6 +95,3 @@ def current_participant(
     if is_abandoned(participant, config, utcnow()):
         raise session_expired(config)
     return participant
-
-
-CurrentParticipant = Annotated[Participant, Depends(current_participant)]

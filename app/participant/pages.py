@@ -3,6 +3,7 @@ Any request for a step other than the current one lands on the current step."""
 
 from __future__ import annotations
 
+import logging
 import random
 import secrets
 from typing import Annotated, Any
@@ -10,11 +11,19 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from pydantic import ValidationError
+from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import TimeoutError as SQLAlchemyTimeoutError
 from sqlalchemy.orm import Session
 
-from app.errors import InvalidResponseError, NotFoundError
+from app.errors import InvalidResponseError, NotFoundError, ServiceBusyError, is_contention
 from app.participant.api_models import AnswerIn
-from app.participant.deps import CurrentParticipant, SessionDep, SettingsDep, raw_token
+from app.participant.deps import (
+    DatabaseDep,
+    SettingsDep,
+    TokenDep,
+    load_participant,
+    raw_token,
+)
 from app.participant.idempotency import checked_key
 from app.participant.participation import (
     complete_playbacks,
@@ -28,15 +37,18 @@ from app.participant.participation import (
     submit_consent,
     submit_instructions,
     submit_screening,
+    needs_touch,
     touch,
 )
 from app.participant.responses import items_for, save_responses
 from app.security import TOKEN_COOKIE, make_token, read_token
-from app.storage.models import Participant
+from app.storage.db import Database
+from app.storage.models import Participant, utcnow
 from app.study.catalog import get_study
 from app.study.flow import CLIP_STEPS, QUESTION_STEPS, At, Step, flow_places, parse_at
 from app.study.study_file import StudyConfig
 
+logger = logging.getLogger(__name__)
 router = APIRouter(tags=["participant"])
 _rng = random.SystemRandom()
 COOKIE_MAX_AGE_S = 30 * 24 * 3600
@@ -78,24 +90,23 @@ def show_index(request: Request) -> HTMLResponse:
 
 
 @router.get("/s/{study_id}/start")
-def start_study(
-    study_id: str, request: Request, session: SessionDep, settings: SettingsDep
-) -> Response:
+def start_study(study_id: str, request: Request, db: DatabaseDep, settings: SettingsDep) -> Response:
     """Arrival from a recruitment link: enrol (balanced assignment) or resume, then redirect."""
     recruitment = recruitment_from_query(request.query_params)
-    _, config = get_study(session, study_id)
+    with db.reading() as session:
+        _, config = get_study(session, study_id)
     request.app.state.contacts[config.id] = config.contact
-    session.commit()  # the enrolment transaction below must start fresh (it takes the lock)
     raw = raw_token(request)
-    enrolment = enrol(
-        session,
-        settings,
-        config,
-        recruitment,
-        token=read_token(settings, raw) if raw else None,
-        user_agent=request.headers.get("user-agent"),
-        rng=_rng,
-    )
+    with db.writing() as session:  # the enrolment takes the study lock
+        enrolment = enrol(
+            session,
+            settings,
+            config,
+            recruitment,
+            token=read_token(settings, raw) if raw else None,
+            user_agent=request.headers.get("user-agent"),
+            rng=_rng,
+        )
     participant = enrolment.participant
     response = _see_other(_step_url(request, study_id, current_at(participant)))
     if enrolment.nonce is not None:
@@ -123,20 +134,34 @@ def show_step(
     study_id: str,
     step_name: str,
     request: Request,
-    participant: CurrentParticipant,
-    session: SessionDep,
+    token: TokenDep,
+    db: DatabaseDep,
+    settings: SettingsDep,
 ) -> Response:
     """The page of the participant's current step (other steps redirect to it)."""
     at = _known_step(step_name)
-    require_study(participant, study_id)
-    _, config = get_study(session, study_id)
-    current = current_at(participant)
-    if at != current:
-        session.commit()
-        return _see_other(_step_url(request, study_id, current))
-    context = _context(session, participant, config, current)
-    touch(session, participant)
+    with db.reading() as session:
+        participant = load_participant(session, settings, token, lock=False)
+        require_study(participant, study_id)
+        _, config = get_study(session, study_id)
+        current = current_at(participant)
+        if at != current:
+            return _see_other(_step_url(request, study_id, current))
+        context = _context(session, participant, config, current)
+    if needs_touch(participant, config, utcnow()):
+        _record_activity(db, participant)
     return _render(request, f"participant/{_template(current.step)}.html", config, **context)
+
+
+def _record_activity(db: Database, participant: Participant) -> None:
+    """Best effort: a page view still renders when the database is too busy to record it."""
+    try:
+        with db.writing() as session:
+            touch(session, participant)
+    except (ServiceBusyError, OperationalError, SQLAlchemyTimeoutError) as exc:
+        if not isinstance(exc, ServiceBusyError) and not is_contention(exc):
+            raise
+        logger.warning("page view of %s not recorded: the database is busy", participant.id)
 
 
 def _template(step: Step) -> str:
@@ -204,46 +229,45 @@ def submit_step(
     study_id: str,
     step_name: str,
     request: Request,
-    # the form first: FastAPI solves dependencies in order, and the participant dependency
-    # locks the participant (on SQLite the whole database) until the request ends, so a
-    # client sending its body slowly must not hold that lock while it does
+    # the form is read (async, on the event loop) before this function runs in the thread
+    # pool and opens its write transaction, so a client sending its body slowly holds no lock
     form: FormDep,
-    participant: CurrentParticipant,
-    session: SessionDep,
+    token: TokenDep,
+    db: DatabaseDep,
+    settings: SettingsDep,
 ) -> Response:
     """Submit the current step's form, then redirect to the following step."""
     at = _known_step(step_name)
     step = at.step
-    require_study(participant, study_id)
-    _, config = get_study(session, study_id)
-    request.app.state.contacts[config.id] = config.contact
-    if at != current_at(participant):
-        # double submit, back button or a second tab: nothing changes
-        session.commit()
-        return _see_other(_step_url(request, study_id, current_at(participant)))
-    if step is Step.consent:
-        submit_consent(session, participant, agreed=form.get("agree") == "yes")
-    elif step is Step.screening:
-        submit_screening(session, participant, config, form)
-    elif step is Step.instructions:
-        submit_instructions(session, participant, config, page=_int_field(form, "page"))
-    elif step in CLIP_STEPS:
-        submit_clip(session, participant)
-    elif step in QUESTION_STEPS:
-        answers = _answers_from_form(config, step, form)
-        key = checked_key(form.get("idempotency_key"), field="idempotency_key")
-        key = key or secrets.token_urlsafe(18)
-        save_responses(
-            session,
-            participant,
-            config,
-            step_name=at.key,
-            answers=answers,
-            key=key,
-            next_url_for=lambda s: _step_url(request, study_id, s),
-        )
-    else:
-        session.commit()
+    with db.writing() as session:
+        participant = load_participant(session, settings, token, lock=True)
+        require_study(participant, study_id)
+        _, config = get_study(session, study_id)
+        request.app.state.contacts[config.id] = config.contact
+        if at != current_at(participant):
+            # double submit, back button or a second tab: nothing changes
+            return _see_other(_step_url(request, study_id, current_at(participant)))
+        if step is Step.consent:
+            submit_consent(session, participant, agreed=form.get("agree") == "yes")
+        elif step is Step.screening:
+            submit_screening(session, participant, config, form)
+        elif step is Step.instructions:
+            submit_instructions(session, participant, config, page=_int_field(form, "page"))
+        elif step in CLIP_STEPS:
+            submit_clip(session, participant)
+        elif step in QUESTION_STEPS:
+            answers = _answers_from_form(config, step, form)
+            key = checked_key(form.get("idempotency_key"), field="idempotency_key")
+            key = key or secrets.token_urlsafe(18)
+            save_responses(
+                session,
+                participant,
+                config,
+                step_name=at.key,
+                answers=answers,
+                key=key,
+                next_url_for=lambda s: _step_url(request, study_id, s),
+            )
     return _see_other(_step_url(request, study_id, current_at(participant)))
 
 

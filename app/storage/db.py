@@ -1,9 +1,25 @@
-"""Engine and session factory; SQLite gets WAL, foreign keys, a busy timeout and IMMEDIATE
-transactions (every transaction here may write, so taking the write lock up front avoids
-``SQLITE_BUSY`` on lock upgrade); PostgreSQL is selected by the URL alone."""
+"""Engine, sessions and the write discipline of the study database.
+
+SQLite (the default) gets WAL, foreign keys and a busy timeout. Its sessions start their
+transactions with ``BEGIN IMMEDIATE`` (the write lock up front, so a transaction that reads
+and then writes never fails on the lock upgrade), except read-only sessions
+(:meth:`Database.reading`), which take no lock at all under WAL. PostgreSQL is selected by the
+URL alone; its connections get ``lock_timeout`` and ``statement_timeout``.
+
+The request handlers use :class:`Database`: :meth:`~Database.reading` for reads and
+:meth:`~Database.writing` for one short write transaction, each opened and finished inside
+one thread-pool call, so no transaction ever waits on the event loop or for a thread while it
+holds a lock. On SQLite the writers of a process queue in arrival order before
+``BEGIN IMMEDIATE`` (:class:`WriterQueue`: waiting threads sleep instead of polling the file
+lock), so the busy timeout only covers other processes (the CLI). Lock waits past the
+timeouts raise, and the app answers 503 with ``Retry-After`` (:mod:`app.errors`)."""
 
 from __future__ import annotations
 
+import threading
+from collections import deque
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -11,25 +27,44 @@ from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import DeclarativeBase, Session, sessionmaker
 
+from app.errors import ServiceBusyError
 from app.settings import Settings
+
+READ_ONLY = "ts_read_only"  # execution option: a SQLite transaction without the write lock
+POOL_MARGIN = 4  # connections beyond the thread pool (lifespan, event-loop work)
 
 
 class Base(DeclarativeBase):
     """Declarative base of every ORM model (its metadata is what Alembic compares)."""
 
 
+def pool_size(settings: Settings) -> int:
+    """Connections per process: one per thread-pool thread plus a margin, so a thread never
+    waits for a connection."""
+    return settings.thread_pool_size + POOL_MARGIN
+
+
 def make_engine(settings: Settings) -> Engine:
     """A new engine for ``settings.database_url`` (dispose it when done)."""
     url = make_url(settings.database_url)
+    pool: dict[str, Any] = {
+        "pool_size": pool_size(settings),
+        "max_overflow": 0,
+        "pool_timeout": settings.db_pool_timeout_s,
+    }
     if url.get_backend_name() != "sqlite":
-        return create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=30)
+        options = (
+            f"-c lock_timeout={settings.db_lock_timeout_ms} "
+            f"-c statement_timeout={settings.db_statement_timeout_ms} "
+            f"-c idle_in_transaction_session_timeout={settings.db_statement_timeout_ms * 4}"
+        )
+        return create_engine(url, pool_pre_ping=True, connect_args={"options": options}, **pool)
     if url.database and url.database != ":memory:":
         Path(url.database).parent.mkdir(parents=True, exist_ok=True)
-    timeout_s = settings.sqlite_busy_timeout_ms / 1000
+    busy_ms = settings.db_lock_timeout_ms
     engine = create_engine(
-        url, connect_args={"check_same_thread": False, "timeout": timeout_s}, pool_size=20
+        url, connect_args={"check_same_thread": False, "timeout": busy_ms / 1000}, **pool
     )
-    busy_ms = settings.sqlite_busy_timeout_ms
 
     @event.listens_for(engine, "connect")
     def _on_connect(dbapi_connection: Any, _record: Any) -> None:
@@ -44,7 +79,8 @@ def make_engine(settings: Settings) -> Engine:
 
     @event.listens_for(engine, "begin")
     def _on_begin(connection: Any) -> None:
-        connection.exec_driver_sql("BEGIN IMMEDIATE")
+        read_only = connection.get_execution_options().get(READ_ONLY, False)
+        connection.exec_driver_sql("BEGIN" if read_only else "BEGIN IMMEDIATE")
 
     return engine
 
@@ -52,3 +88,78 @@ def make_engine(settings: Settings) -> Engine:
 def make_sessionmaker(engine: Engine) -> sessionmaker[Session]:
     """Sessions that keep loaded objects usable after commit (we render after committing)."""
     return sessionmaker(bind=engine, expire_on_commit=False)
+
+
+class WriterQueue:
+    """A first-come-first-served mutex: SQLite writers of one process take turns in arrival
+    order (a plain lock lets a thread lose the race again and again under load)."""
+
+    def __init__(self) -> None:
+        self._guard = threading.Lock()
+        self._held = False
+        self._waiting: deque[threading.Event] = deque()
+
+    def acquire(self, timeout_s: float) -> bool:
+        """Wait at most ``timeout_s`` for the turn; whether it was granted."""
+        with self._guard:
+            if not self._held:
+                self._held = True
+                return True
+            turn = threading.Event()
+            self._waiting.append(turn)
+        if turn.wait(timeout_s):
+            return True
+        with self._guard:
+            if turn.is_set():  # granted just as the wait ended
+                return True
+            self._waiting.remove(turn)
+            return False
+
+    def release(self) -> None:
+        """Hand the turn to the longest waiter, or free the mutex."""
+        with self._guard:
+            if self._waiting:
+                self._waiting.popleft().set()  # ownership passes directly
+            else:
+                self._held = False
+
+
+class Database:
+    """One engine per process with its sessions: short read and write transactions."""
+
+    def __init__(self, settings: Settings) -> None:
+        self.engine = make_engine(settings)
+        self.sessionmaker = make_sessionmaker(self.engine)
+        self.is_sqlite = self.engine.dialect.name == "sqlite"
+        self._writer = WriterQueue()
+        # a turn in the queue is bounded like a statement: waiting in line holds no lock
+        self._writer_wait_s = settings.db_statement_timeout_ms / 1000
+
+    @contextmanager
+    def reading(self) -> Iterator[Session]:
+        """A read-only session (no lock on SQLite); closed, never committed, on exit."""
+        with self.sessionmaker() as session:
+            session.connection(execution_options={READ_ONLY: True})
+            yield session
+
+    @contextmanager
+    def writing(self) -> Iterator[Session]:
+        """One write transaction, committed on exit and rolled back on an error.
+
+        SQLite: the process's writers queue in arrival order (at most the statement timeout)
+        and then ``BEGIN IMMEDIATE`` (other processes: at most the lock timeout).
+        PostgreSQL: a plain transaction; rows are locked as the code asks
+        (``SELECT ... FOR UPDATE``), each wait bounded by ``lock_timeout``.
+        """
+        if self.is_sqlite and not self._writer.acquire(self._writer_wait_s):
+            raise ServiceBusyError("the database is busy; please try again in a moment")
+        try:
+            with self.sessionmaker() as session:
+                yield session
+                session.commit()
+        finally:
+            if self.is_sqlite:
+                self._writer.release()
+
+    def dispose(self) -> None:
+        self.engine.dispose()

@@ -6,9 +6,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+import psycopg
 import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.migration import MigrationContext
+from scripted_participants import check_concurrent_participants
 from sigkill_stream import check_sigkill_mid_stream
 from sqlalchemy import inspect
 
@@ -99,3 +101,47 @@ def test_sigkill_mid_stream_loses_no_acknowledged_answer(
 ) -> None:
     prepare_db(pg_settings)
     check_sigkill_mid_stream(pg_settings, live_server, app_client, make_bot)
+
+
+@pytest.mark.slow
+def test_100_concurrent_participants_on_two_workers(
+    pg_settings: Settings,
+    prepare_db: Callable[[Settings], Any],
+    live_server: Callable[..., Any],
+) -> None:
+    """``transition-study run --workers 2``: the balance lock lives in the database, so two
+    processes still fill the groups exactly; all finish, nothing lost or duplicated."""
+    prepare_db(pg_settings)
+    server = live_server(pg_settings, workers=2)
+    check_concurrent_participants(pg_settings, server.url)
+
+
+def test_lock_timeout_is_503_with_retry_after(
+    pg_settings: Settings,
+    prepare_db: Callable[[Settings], Any],
+    app_client: Callable[[Settings], Any],
+    make_bot: Callable[[Any], Any],
+    count_rows: Callable[[Settings], dict[str, int]],
+) -> None:
+    """A participant row locked elsewhere past lock_timeout: 503 + Retry-After, nothing stored;
+    the retry with the same key stores the answers once."""
+    prepare_db(pg_settings)
+    busy = pg_settings.model_copy(update={"db_lock_timeout_ms": 200})
+    ratings = {"quality": 1, "natural": 2, "realistic": 3, "noticeable": 0}
+    with app_client(busy) as client:
+        bot = make_bot(client)
+        bot.start(participant="pg-busy")
+        bot.advance_to("questionnaire_1")
+        before = count_rows(busy)
+        plain = busy.database_url.replace("postgresql+psycopg://", "postgresql://")
+        with psycopg.connect(plain) as other:
+            other.execute("SELECT id FROM participants FOR UPDATE")
+            locked = bot.answer("questionnaire_1", ratings, key="pg-busy-0001")
+            other.rollback()
+        assert locked.status_code == 503
+        assert locked.headers["retry-after"] == str(busy.retry_after_s)
+        assert locked.json()["type"] == "/problems/busy"
+        assert count_rows(busy) == before
+        again = bot.answer("questionnaire_1", ratings, key="pg-busy-0001")
+        assert again.status_code == 201
+        assert count_rows(busy)["responses"] == before["responses"] + 4

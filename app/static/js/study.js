@@ -18,7 +18,18 @@
     return new Promise((resolve) => setTimeout(resolve, ms));
   }
 
-  // POST JSON; retries network failures and 5xx/408/429 with backoff, always with the same key.
+  // How long to wait before retrying: the server's Retry-After (503 when it is busy; seconds,
+  // with a little jitter so many pages do not come back at once), else the backoff delay.
+  function retryDelay(res, backoffMs) {
+    const header = res ? Number(res.headers.get("Retry-After")) : NaN;
+    if (Number.isFinite(header) && header >= 0) {
+      return Math.min(header, 30) * 1000 * (1 + Math.random() * 0.5);
+    }
+    return backoffMs;
+  }
+
+  // POST JSON; retries network failures and 5xx/408/429 (after Retry-After when the server
+  // sends one, else with backoff), always with the same key.
   async function postJson(url, body, key, attempts) {
     const tries = attempts || 8;
     let delay = 250;
@@ -47,7 +58,7 @@
       if (attempt >= tries) {
         return { ok: false, status: res ? res.status : 0, data: { detail: "The server could not be reached. Please check your connection and try again." } };
       }
-      await sleep(delay);
+      await sleep(retryDelay(res, delay));
       delay = Math.min(delay * 2, 4000);
     }
   }
@@ -127,14 +138,15 @@
 
   async function fetchClip(url) {
     let delay = 250;
-    for (let attempt = 1; attempt <= 6; attempt += 1) {
+    for (let attempt = 1; attempt <= 8; attempt += 1) {
+      let res = null;
       try {
-        const res = await fetch(url, { credentials: "same-origin", headers: { "Accept": "application/json" } });
+        res = await fetch(url, { credentials: "same-origin", headers: { "Accept": "application/json" } });
         if (res.ok) return await res.json();
         if (res.status < 500) return null;
-      } catch (err) { /* retry */ }
-      await sleep(delay);
-      delay *= 2;
+      } catch (err) { res = null; /* retry */ }
+      await sleep(retryDelay(res, delay));
+      delay = Math.min(delay * 2, 4000);
     }
     return null;
   }
