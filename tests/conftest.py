@@ -287,7 +287,8 @@ class LiveServer:
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
         )
-        deadline = time.monotonic() + 120  # generous: importing the app takes 15 s on a loaded box
+        # generous: importing the app takes 15 s on a loaded box, and each worker imports it
+        deadline = time.monotonic() + 120 * self.workers
         while time.monotonic() < deadline:
             if self.process.poll() is not None:
                 err = self.process.stderr.read().decode() if self.process.stderr else ""
@@ -298,7 +299,7 @@ class LiveServer:
             except httpx.TransportError:
                 time.sleep(0.05)
         self.kill()  # never leave a server behind that came up too late
-        raise RuntimeError("server did not come up in 120 s")
+        raise RuntimeError(f"server did not come up in {120 * self.workers} s")
 
     def kill(self) -> None:
         if self.process is not None and self.process.poll() is None:
