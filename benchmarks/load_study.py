@@ -98,7 +98,7 @@ def study_server(settings: Settings, workers: int, log: Path) -> Iterator[str]:
         process = subprocess.Popen(command, cwd=ROOT, env=env, stdout=out, stderr=out)
     url = f"http://127.0.0.1:{port}"
     try:
-        deadline = time.monotonic() + 300
+        deadline = time.monotonic() + 900  # seeding builds the demo clips
         while True:
             if process.poll() is not None:
                 raise SystemExit(f"the server exited early:\n{log.read_text()[-3000:]}")
@@ -108,7 +108,7 @@ def study_server(settings: Settings, workers: int, log: Path) -> Iterator[str]:
             except httpx.TransportError:
                 pass
             if time.monotonic() > deadline:
-                raise SystemExit("the server did not come up in 300 s")
+                raise SystemExit("the server did not come up in 900 s")
             time.sleep(0.2)
         yield url
     finally:
