@@ -31,7 +31,7 @@
   // POST JSON; retries network failures and 5xx/408/429 (after Retry-After when the server
   // sends one, else with backoff), always with the same key.
   async function postJson(url, body, key, attempts) {
-    const tries = attempts || 8;
+    const tries = attempts || 12;  // about 30 s of retrying: a server restart, a busy spell
     let delay = 250;
     for (let attempt = 1; ; attempt += 1) {
       let res = null;
