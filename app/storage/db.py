@@ -99,6 +99,12 @@ class WriterQueue:
         self._held = False
         self._waiting: deque[threading.Event] = deque()
 
+    @property
+    def waiting(self) -> int:
+        """How many threads are waiting for their turn."""
+        with self._guard:
+            return len(self._waiting)
+
     def acquire(self, timeout_s: float) -> bool:
         """Wait at most ``timeout_s`` for the turn; whether it was granted."""
         with self._guard:

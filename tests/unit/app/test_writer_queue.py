@@ -4,8 +4,16 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 
 from app.storage.db import WriterQueue
+
+
+def _wait_until(condition: Callable[[], bool], timeout_s: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.01)
 
 
 def test_turns_are_granted_in_arrival_order() -> None:
@@ -17,11 +25,11 @@ def test_turns_are_granted_in_arrival_order() -> None:
         t = threading.Thread(target=lambda k=k: (queue.acquire(10.0), order.append(k)))
         t.start()
         threads.append(t)
-        time.sleep(0.05)  # so the arrival order is k
+        _wait_until(lambda k=k: queue.waiting == k + 1)  # so the arrival order is k
     assert order == []  # nobody gets in while the turn is held
-    for _ in range(5):
+    for k in range(5):
         queue.release()
-        time.sleep(0.05)
+        _wait_until(lambda k=k: len(order) == k + 1)
     for t in threads:
         t.join(5)
     assert order == [0, 1, 2, 3, 4]
@@ -35,5 +43,6 @@ def test_a_wait_gives_up_after_its_timeout_and_leaves_the_line() -> None:
     started = time.monotonic()
     assert not queue.acquire(0.1)
     assert 0.09 <= time.monotonic() - started < 2.0
+    assert queue.waiting == 0
     queue.release()  # nobody waiting any more: the mutex is free
     assert queue.acquire(0.01)
