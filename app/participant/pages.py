@@ -29,6 +29,7 @@ from app.participant.participation import (
     complete_playbacks,
     current_at,
     enrol,
+    needs_touch,
     recruitment_from_query,
     require_study,
     session_clip_ids,
@@ -37,7 +38,6 @@ from app.participant.participation import (
     submit_consent,
     submit_instructions,
     submit_screening,
-    needs_touch,
     touch,
 )
 from app.participant.responses import items_for, save_responses
@@ -90,7 +90,9 @@ def show_index(request: Request) -> HTMLResponse:
 
 
 @router.get("/s/{study_id}/start")
-def start_study(study_id: str, request: Request, db: DatabaseDep, settings: SettingsDep) -> Response:
+def start_study(
+    study_id: str, request: Request, db: DatabaseDep, settings: SettingsDep
+) -> Response:
     """Arrival from a recruitment link: enrol (balanced assignment) or resume, then redirect."""
     recruitment = recruitment_from_query(request.query_params)
     with db.reading() as session:
