@@ -17,10 +17,12 @@ from __future__ import annotations
 import asyncio
 import random
 import re
+import threading
 import time
 import uuid
 from collections import Counter
 from dataclasses import dataclass, field
+from datetime import UTC, datetime
 from typing import Any
 
 import httpx
@@ -216,8 +218,8 @@ class ScriptedParticipant:
             "clip_id": clip_id,
             "frames_drawn": 100_000,  # at least the clip's frame count: a complete playthrough
             "frames_dropped": 0,
-            "started_at": "2026-01-01T10:00:00.000Z",
-            "ended_at": "2026-01-01T10:00:06.000Z",
+            "started_at": _iso(time.time() - 6.0),  # the player's clock: the last 6 s
+            "ended_at": _iso(time.time()),
             "user_agent": "scripted-participant/1.0",
             "screen": {"width": 1920, "height": 1080, "device_pixel_ratio": 1.0},
         }
@@ -248,6 +250,10 @@ def _match(pattern: re.Pattern[str], html: str, what: str) -> str:
     if found is None:
         raise FlowError(f"page without {what}", html[:200])
     return found.group(1)
+
+
+def _iso(epoch_s: float) -> str:
+    return datetime.fromtimestamp(epoch_s, UTC).isoformat(timespec="milliseconds")
 
 
 def _retry_after_s(resp: httpx.Response) -> float:
@@ -380,10 +386,20 @@ def check_concurrent_participants(settings: Settings, url: str, n: int = 100) ->
     """``n`` participants at once through the whole study on the server at ``url``: all
     finish, no 5xx, balanced groups, the database holds exactly what was acknowledged."""
     recorder = Recorder()
-    outcomes = asyncio.run(
-        run_participants(url, n, recorder, prefix="crowd", timeout_s=60, time_limit_s=240)
+    found: list[list[Outcome]] = []
+    # a thread of its own: the Playwright fixtures may already run an event loop in this one
+    crowd = threading.Thread(
+        target=lambda: found.append(
+            asyncio.run(
+                run_participants(url, n, recorder, prefix="crowd", timeout_s=60, time_limit_s=240)
+            )
+        )
     )
-    assert [o.failure for o in outcomes if not o.finished] == []
+    crowd.start()
+    crowd.join()
+    (outcomes,) = found
+    failures = Counter(o.failure for o in outcomes if not o.finished)
+    assert not failures, f"participants not finished, by reason: {dict(failures)}"
     assert sorted(s for s in recorder.statuses if s >= 500) == []
     assert dict(recorder.errors) == {}
     check = check_database(settings, outcomes, "demo")

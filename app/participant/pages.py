@@ -16,6 +16,7 @@ from sqlalchemy.exc import TimeoutError as SQLAlchemyTimeoutError
 from sqlalchemy.orm import Session
 
 from app.errors import InvalidResponseError, NotFoundError, ServiceBusyError, is_contention
+from app.participant.activity import needs_touch, touch
 from app.participant.api_models import AnswerIn
 from app.participant.deps import (
     DatabaseDep,
@@ -29,7 +30,6 @@ from app.participant.participation import (
     complete_playbacks,
     current_at,
     enrol,
-    needs_touch,
     recruitment_from_query,
     require_study,
     session_clip_ids,
@@ -38,7 +38,6 @@ from app.participant.participation import (
     submit_consent,
     submit_instructions,
     submit_screening,
-    touch,
 )
 from app.participant.responses import items_for, save_responses
 from app.security import TOKEN_COOKIE, make_token, read_token

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from datetime import datetime, timedelta
 from typing import Any
 
-from sqlalchemy import select, update
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.errors import ConflictError, ForbiddenError, InvalidResponseError, NotFoundError
@@ -298,30 +298,6 @@ def advance(participant: Participant, *, now: datetime, n_blocks: int = 1) -> At
     at = next_at(current_at(participant), n_blocks=n_blocks)
     _enter(participant, at, now)
     return at
-
-
-# A page view records activity only when the last record is older than this (or than a
-# tenth of the study's abandonment timeout, when that is shorter): every answer and step change
-# records it anyway, so reading a page rarely needs a write transaction.
-TOUCH_EVERY = timedelta(seconds=30)
-
-
-def needs_touch(participant: Participant, config: StudyConfig, now: datetime) -> bool:
-    """Whether a page view of ``participant`` should record activity (see TOUCH_EVERY)."""
-    every = min(TOUCH_EVERY, timedelta(minutes=config.abandonment_timeout_minutes) / 10)
-    return participant.last_seen_at < now - every
-
-
-def touch(session: Session, participant: Participant) -> None:
-    """Record activity (keeps an in-progress session from counting as abandoned).
-
-    A blind ``UPDATE`` of the one column in the caller's write transaction: ``participant``
-    may come from an earlier read-only session."""
-    now = utcnow()
-    session.execute(
-        update(Participant).where(Participant.id == participant.id).values(last_seen_at=now)
-    )
-    participant.last_seen_at = now
 
 
 def submit_consent(session: Session, participant: Participant, *, agreed: bool) -> None:

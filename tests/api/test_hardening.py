@@ -301,7 +301,7 @@ def test_the_run_command_turns_off_uvicorns_own_proxy_headers(
         monkeypatch.setenv(name, value)
     get_settings.cache_clear()
     try:
-        args = type("Args", (), {"host": "127.0.0.1", "port": 0, "no_seed": True})()
+        args = type("Args", (), {"host": "127.0.0.1", "port": 0, "no_seed": True, "workers": 1})()
         assert run_command.run(args) == 0  # type: ignore[arg-type]
     finally:
         get_settings.cache_clear()

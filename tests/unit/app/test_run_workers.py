@@ -29,7 +29,7 @@ def test_several_workers_on_sqlite_are_refused_before_anything_happens(tmp_path:
         timeout=120,
         check=False,
     )
-    assert done.returncode == 2
+    assert done.returncode == 1  # a CommandError: one line on stderr
     assert "--workers 2 needs PostgreSQL" in done.stderr
     assert "TS_DATABASE_URL=postgresql+psycopg://" in done.stderr
     assert not (tmp_path / "study.db").exists()  # not even migrated
