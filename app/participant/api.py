@@ -12,8 +12,8 @@ from app.errors import ForbiddenError, InvalidResponseError, NotFoundError
 from app.participant.api_models import PlaybackIn, PlaybackOut, ResponsesIn, ResponsesOut
 from app.participant.deps import DatabaseDep, SettingsDep, TokenDep, load_participant
 from app.participant.idempotency import checked_key
-from app.participant.participation import record_playback, visible_stimulus
 from app.participant.responses import save_responses
+from app.participant.session_clips import record_playback, visible_stimulus
 from app.storage.models import Participant
 from app.study.catalog import get_study
 from app.study.flow import At

@@ -27,19 +27,21 @@ from app.participant.deps import (
 )
 from app.participant.idempotency import checked_key
 from app.participant.participation import (
-    complete_playbacks,
     current_at,
     enrol,
     recruitment_from_query,
     require_study,
-    session_clip_ids,
-    stimulus_for_step,
-    submit_clip,
     submit_consent,
     submit_instructions,
     submit_screening,
 )
 from app.participant.responses import items_for, save_responses
+from app.participant.session_clips import (
+    complete_playbacks,
+    session_clip_ids,
+    stimulus_for_step,
+    submit_clip,
+)
 from app.security import TOKEN_COOKIE, make_token, read_token
 from app.storage.db import Database
 from app.storage.models import Participant, utcnow

@@ -15,10 +15,8 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.errors import ConflictError, ForbiddenError, InvalidResponseError, NotFoundError
-from app.participant.api_models import PlaybackIn
+from app.errors import ConflictError, ForbiddenError, InvalidResponseError
 from app.participant.assignment import assign, lock_study
-from app.participant.idempotency import remember, replay, request_digest
 from app.participant.target import refuse_when_full
 from app.security import (
     ParticipantToken,
@@ -28,20 +26,13 @@ from app.security import (
     same_hash,
 )
 from app.settings import Settings
-from app.storage.models import Participant, Playback, ScreeningAnswer, Stimulus, utcnow
-from app.study.catalog import stimulus_by_name
+from app.storage.models import Participant, ScreeningAnswer, utcnow
 from app.study.flow import (
-    CLIP_STEPS,
-    FLOW,
-    PAIR_STEPS,
     At,
     Step,
-    clip_places,
-    cost_function_at,
     next_at,
     parse_at,
 )
-from app.study.stimulus_set import clip_name
 from app.study.study_file import StudyConfig
 
 _LABEL_RE = re.compile(r"^[A-Za-z0-9_.@:-]{1,128}$")
@@ -362,161 +353,3 @@ def submit_instructions(
     else:
         advance(participant, now=now)
     session.commit()
-
-
-def pair_at(config: StudyConfig, participant: Participant, block: int) -> str:
-    """The id of the pair ``participant``'s group shows in block ``block``."""
-    return config.group(participant.group).pair_order[block]
-
-
-def clip_name_at(config: StudyConfig, participant: Participant, at: At) -> str:
-    """The stimulus name shown at clip place ``at`` to ``participant``."""
-    if at.step is Step.example_walk or at.step is Step.example_bad:
-        return at.step.value
-    cost = cost_function_at(at.step, participant.order)
-    return clip_name(config, pair_at(config, participant, at.block), cost)
-
-
-def stimulus_for_step(
-    session: Session, participant: Participant, config: StudyConfig, at: At
-) -> Stimulus:
-    """The clip a participant watches at clip place ``at``."""
-    return stimulus_by_name(session, participant.study_id, clip_name_at(config, participant, at))
-
-
-def session_clip_places(config: StudyConfig) -> list[At]:
-    """The clip places of a session, in the order they are shown."""
-    return clip_places(len(config.pair_ids))
-
-
-def step_of_stimulus(participant: Participant, config: StudyConfig, stimulus: Stimulus) -> At:
-    """The clip place at which ``participant`` is shown ``stimulus``."""
-    for at in session_clip_places(config):
-        if clip_name_at(config, participant, at) == stimulus.name:
-            return at
-    raise NotFoundError(f"clip {stimulus.id!r} is not part of this session", slug="unknown-clip")
-
-
-# Clips become readable at the first clip step, so the player can preload every clip of the
-# session before the first one starts (they hold no information on where the cut is).
-PRELOAD_FROM: Step = Step.example_walk
-
-
-def _reached_preload(participant: Participant) -> bool:
-    at = current_at(participant)
-    if at.step is Step.excluded:
-        return False
-    return at.step in PAIR_STEPS or FLOW.index(at.step) >= FLOW.index(PRELOAD_FROM)
-
-
-def visible_stimulus(
-    session: Session, participant: Participant, config: StudyConfig, clip_id: str
-) -> Stimulus:
-    """The clip ``clip_id`` if it belongs to this session and the first clip step is reached."""
-    stimulus = session.get(Stimulus, clip_id)
-    missing = NotFoundError(f"there is no clip {clip_id!r} for this session", slug="unknown-clip")
-    if stimulus is None or stimulus.study_id != participant.study_id:
-        raise missing
-    step_of_stimulus(participant, config, stimulus)  # part of this participant's flow, or 404
-    if not _reached_preload(participant):
-        raise missing
-    return stimulus
-
-
-def session_clip_ids(session: Session, participant: Participant, config: StudyConfig) -> list[str]:
-    """The ids of the clips this participant will see, in the order they are shown."""
-    return [
-        stimulus_for_step(session, participant, config, at).id for at in session_clip_places(config)
-    ]
-
-
-def complete_playbacks(session: Session, participant: Participant, at: At) -> int:
-    """Complete playthroughs recorded at place ``at``."""
-    return len(
-        session.scalars(
-            select(Playback.id).where(
-                Playback.participant_id == participant.id,
-                Playback.step == at.key,
-                Playback.complete.is_(True),
-            )
-        ).all()
-    )
-
-
-def submit_clip(session: Session, participant: Participant) -> None:
-    """Leave a clip step; allowed only after one complete playthrough was recorded."""
-    if complete_playbacks(session, participant, current_at(participant)) == 0:
-        raise ConflictError(
-            "please watch the whole animation once before continuing", slug="clip-not-watched"
-        )
-    advance(participant, now=utcnow())
-    session.commit()
-
-
-PLAYBACK_ENDPOINT = "playback"
-
-
-def record_playback(
-    session: Session,
-    participant: Participant,
-    config: StudyConfig,
-    body: PlaybackIn,
-    *,
-    key: str | None,
-) -> tuple[int, dict[str, Any]]:
-    """Store one playthrough of the current step's clip; ``(status, body)`` to send back."""
-    payload = body.model_dump(mode="json", exclude={"idempotency_key"})
-    digest = request_digest(payload)
-    if key is not None:
-        earlier = replay(session, participant.id, PLAYBACK_ENDPOINT, key, digest)
-        if earlier is not None:
-            return earlier.status_code, earlier.body
-    at = current_at(participant)
-    stimulus = visible_stimulus(session, participant, config, body.clip_id)
-    if at.step not in CLIP_STEPS or step_of_stimulus(participant, config, stimulus) != at:
-        raise ConflictError(
-            f"clip {body.clip_id!r} is not the clip of the current step ({at.key})",
-            slug="wrong-step",
-        )
-    if body.ended_at < body.started_at:
-        raise InvalidResponseError(
-            "ended_at is before started_at",
-            errors=[
-                {
-                    "field": "ended_at",
-                    "message": "must not be before started_at",
-                    "given": body.ended_at.isoformat(),
-                }
-            ],
-        )
-    already = complete_playbacks(session, participant, at)
-    if already and not config.replays_allowed:
-        raise ConflictError("this study does not allow replays", slug="replays-not-allowed")
-    complete = (
-        body.frames_drawn > 0 and body.frames_drawn + body.frames_dropped >= stimulus.n_frames
-    )
-    playback = Playback(
-        participant_id=participant.id,
-        stimulus_id=stimulus.id,
-        step=at.key,
-        frames_drawn=body.frames_drawn,
-        frames_dropped=body.frames_dropped,
-        complete=complete,
-        started_at=body.started_at,
-        ended_at=body.ended_at,
-        user_agent=body.user_agent,
-        screen=body.screen.model_dump(),
-        idempotency_key=key or "",
-    )
-    session.add(playback)
-    participant.last_seen_at = utcnow()
-    session.flush()
-    result = {
-        "playback_id": playback.id,
-        "complete": complete,
-        "can_continue": complete or already > 0,
-    }
-    if key is not None:
-        remember(session, participant.id, PLAYBACK_ENDPOINT, key, digest, 201, result)
-    session.commit()
-    return 201, result

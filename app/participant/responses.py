@@ -10,7 +10,8 @@ from sqlalchemy.orm import Session
 from app.errors import ConflictError, InvalidResponseError, NotFoundError
 from app.participant.api_models import AnswerIn
 from app.participant.idempotency import remember, replay, request_digest
-from app.participant.participation import advance, current_at, stimulus_for_step
+from app.participant.participation import advance, current_at
+from app.participant.session_clips import stimulus_for_step
 from app.participant.target import close_when_target_reached
 from app.storage.models import Participant, Response, utcnow
 from app.study.flow import POSITION, QUESTION_STEPS, At, Step, parse_at

@@ -13,6 +13,7 @@ from typing import Any
 
 import pytest
 from experimenter_support import Session, add_user
+from fake_clips import client_time
 from fastapi.testclient import TestClient
 from sqlalchemy import select
 
@@ -77,8 +78,8 @@ def _launch_and_complete(
                 "clip_id": clip,
                 "frames_drawn": frames[clip],
                 "frames_dropped": 0,
-                "started_at": "2026-01-01T10:00:00.000Z",
-                "ended_at": "2026-01-01T10:00:06.000Z",
+                "started_at": client_time(),
+                "ended_at": client_time(6.0),
                 "user_agent": "bot/1.0",
                 "screen": {"width": 1920, "height": 1080, "device_pixel_ratio": 1.0},
             }

@@ -15,6 +15,7 @@ from typing import Any
 
 import httpx
 import pytest
+from fake_clips import client_time
 from participant import BrowserParticipant, export_csv, participant_rows
 from playwright.sync_api import Browser
 
@@ -98,8 +99,8 @@ def test_paper_bandai_end_to_end(
                 "clip_id": self.clip_id(step),
                 "frames_drawn": frames_drawn,
                 "frames_dropped": 0,
-                "started_at": "2026-01-01T10:00:00.000Z",
-                "ended_at": "2026-01-01T10:00:06.000Z",
+                "started_at": client_time(),
+                "ended_at": client_time(6.0),
                 "user_agent": "bot/1.0",
                 "screen": {"width": 1920, "height": 1080, "device_pixel_ratio": 1.0},
             }
