@@ -14,7 +14,7 @@ from sqlalchemy.exc import TimeoutError as SQLAlchemyTimeoutError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from app.security_headers import add_missing
+from app.security import add_missing
 
 logger = logging.getLogger(__name__)
 PROBLEM_JSON = "application/problem+json"

@@ -12,7 +12,6 @@ from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 from jinja2 import Environment, FileSystemLoader, select_autoescape
 
-from app.api_schema import install_openapi
 from app.errors import BodySizeLimit, install_error_handlers
 from app.experimenter import (
     accounts_pages,
@@ -22,11 +21,12 @@ from app.experimenter import (
 )
 from app.experimenter import labelling_pages as labelling
 from app.experimenter import pages as dashboard
+from app.experimenter.api_schema import install_openapi
 from app.experimenter.audit_trail import AuditTrail
 from app.experimenter.auth import current_experimenter, install_auth
 from app.participant import api
 from app.participant import pages as participant
-from app.security_headers import SecurityHeaders
+from app.security import SecurityHeaders
 from app.settings import Settings, get_settings
 from app.storage.db import Database
 from app.study.study_file import load_study

@@ -11,8 +11,8 @@ from app.errors import AppError
 from app.experimenter import accounts as acc
 from app.experimenter.auth import CurrentExperimenter, CurrentUser
 from app.experimenter.pages import FormDep, render, see_other
+from app.experimenter.request_params import RowId
 from app.participant.deps import SessionDep, SettingsDep
-from app.request_params import RowId
 
 router = APIRouter(tags=["experimenter"])
 

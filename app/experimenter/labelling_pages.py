@@ -15,8 +15,8 @@ from app.experimenter import labelling as svc
 from app.experimenter.audit_trail import ReadsStudyData
 from app.experimenter.auth import CurrentExperimenter, current_experimenter
 from app.experimenter.pages import FormDep, render, see_other
+from app.experimenter.request_params import RowId
 from app.participant.deps import SessionDep, SettingsDep
-from app.request_params import RowId
 
 router = APIRouter(tags=["experimenter"])
 api = APIRouter(

@@ -13,7 +13,6 @@ from fastapi import APIRouter, Depends, Request
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 from starlette.concurrency import run_in_threadpool
 
-from app.client_address import client_address
 from app.errors import AppError, ConflictError
 from app.experimenter import dashboard_data as data
 from app.experimenter.auth import (
@@ -31,6 +30,7 @@ from app.experimenter.auth import (
     logout,
     safe_next,
 )
+from app.experimenter.client_address import client_address
 from app.participant.deps import SessionDep, SettingsDep
 from app.security import same_hash
 from app.study.catalog import get_study
@@ -43,7 +43,7 @@ api = APIRouter(
 )
 PAGE_HEADERS = {"Cache-Control": "no-store"}
 """Experimenter pages are never cached; the security headers come from
-:class:`app.security_headers.SecurityHeaders` on every response."""
+:class:`app.security.SecurityHeaders` on every response."""
 
 
 def render(
@@ -55,7 +55,7 @@ def render(
     **context: Any,
 ) -> HTMLResponse:
     """An experimenter page (not cached; framing and foreign scripts are refused for every
-    response by :class:`app.security_headers.SecurityHeaders`)."""
+    response by :class:`app.security.SecurityHeaders`)."""
     html = request.app.state.templates.get_template(f"dashboard/{template}").render(
         request=request, user=user, csrf_token=user.csrf_token if user else "", **context
     )

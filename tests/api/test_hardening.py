@@ -19,8 +19,8 @@ from fake_clips import client_time
 from fastapi.testclient import TestClient
 from sqlalchemy import func, select
 
-from app.api_schema import api_routes, error_statuses
 from app.commands.check_deploy import deploy_problems
+from app.experimenter.api_schema import api_routes, error_statuses
 from app.experimenter.auth import SESSION_COOKIE, expire_throttles
 from app.experimenter.labelling import add_candidates
 from app.main import create_app
