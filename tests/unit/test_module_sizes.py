@@ -25,3 +25,10 @@ def test_no_module_is_longer_than_500_lines(path: Path) -> None:
     rel = str(path.relative_to(ROOT))
     n = len(path.read_text(encoding="utf-8").splitlines())
     assert rel in EXEMPT or n <= MAX_LINES, f"{rel} has {n} lines (at most {MAX_LINES}): split it"
+
+
+def test_app_has_no_module_outside_its_wings() -> None:
+    # app/ holds the entry points and the base; everything else lives in a wing
+    loose = {p.name for p in (ROOT / "app").glob("*.py")}
+    allowed = {"__init__.py", "main.py", "cli.py", "settings.py", "errors.py", "security.py"}
+    assert loose <= allowed, f"move into a wing: {sorted(loose - allowed)}"
