@@ -10,7 +10,7 @@ Cases:
 Per case: the wall time of the single-process run (all cores, threads), its cells/s against
 the project's own :func:`stimuli.cost_matrix` rate on one 3000 x 3000 pair timed in the same
 run (best of 3, same weights), the peak resident memory of the process, and the same run with
-``--dask local:2`` (two worker processes, one thread each): its time relative to the single
+``--dask local:2`` (a local cluster: one worker process with two threads): its time relative to the single
 process and whether the rows are identical. Targets (issue 12): < 120 s and < 2 GB for the
 generated hour, cells/s >= 0.7 x cost_matrix's, dask within 1.3 x, same rows.
 

@@ -22,7 +22,7 @@ The float32 pass is only a filter: its error is bounded by ``eps = F32_BOUND * U
 those of full float64 matrices.
 
 Chunks run on ``threads`` threads of this process (the kernels release the GIL) or, with
-``dask=ADDRESS`` (``"local:N"`` for a local cluster of N one-thread workers), as Dask tasks:
+``dask=ADDRESS`` (``"local:N"`` for a local cluster: one worker process, N threads), as Dask tasks:
 see :mod:`stimuli.library_dask`. Both give identical rows.
 
 Joints: the library compares the joints (by role key) that every clip has among those with a
@@ -54,6 +54,8 @@ from stimuli.weights import OPTIMIZED, WeightSet
 
 if TYPE_CHECKING:
     import pandas as pd
+
+    from stimuli.library_dask import DaskSession
 
 log = logging.getLogger(__name__)
 
@@ -329,19 +331,45 @@ def library_transitions(
     lib_motions = dict(motions) if isinstance(motions, Mapping) else {m.name: m for m in motions}
     if not isinstance(motions, Mapping) and len(lib_motions) != len(motions):
         raise SearchError("two motions have the same name; pass a mapping name -> motion")
-    lib = library_features(lib_motions, weights=weights, nu=nu, floor_aligned=floor_aligned)
-    fps = next(iter(lib_motions.values())).fps
     n = threads if threads is not None else len(os.sched_getaffinity(0))
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise SearchError(f"threads must be a positive integer, got {threads!r}")
-    todo = _pair_indices(lib.names, pairs)
-    sizes = np.diff(lib.starts)
-    cells = sum(int(sizes[a]) * int(sizes[b]) for a, b in todo)
-    plan = plan_items(
-        lib, todo, fps, context_s=context_s, min_gap_s=min_gap_s, edge_frames=edge_frames,
-        # at least 4 chunks per thread (or per 8 Dask workers) so that small libraries spread too
-        chunk_cells=max(1 << 16, min(CHUNK_CELLS, cells // (4 * (8 if dask else n)))),
-    )  # fmt: skip
+    session: Future[DaskSession] | None = None
+    if dask is not None:
+        from stimuli.library_dask import start_dask
+
+        session = start_dask(dask)  # the workers start while the features are computed
+    try:
+        lib = library_features(lib_motions, weights=weights, nu=nu, floor_aligned=floor_aligned)
+        fps = next(iter(lib_motions.values())).fps
+        todo = _pair_indices(lib.names, pairs)
+        sizes = np.diff(lib.starts)
+        cells = sum(int(sizes[a]) * int(sizes[b]) for a, b in todo)
+        plan = plan_items(
+            lib, todo, fps, context_s=context_s, min_gap_s=min_gap_s, edge_frames=edge_frames,
+            # at least 4 chunks per thread (or per 8 Dask threads) so that small libraries spread
+            chunk_cells=max(1 << 16, min(CHUNK_CELLS, cells // (4 * (8 if dask else n)))),
+        )  # fmt: skip
+        results = _run_plan(lib, plan, k, thr, n, session, progress, on_progress)
+    finally:
+        if session is not None:
+            from stimuli.library_dask import close_session
+
+            close_session(session)
+    return _table(lib, results, k)
+
+
+def _run_plan(
+    lib: LibraryFeatures,
+    plan: Plan,
+    top_k: int,
+    threshold: float,
+    threads: int,
+    session: Future[DaskSession] | None,
+    progress: bool | None,
+    on_progress: Progress | None,
+) -> list[tuple[npt.NDArray[Any], ...]]:
+    """Every chunk's minima, on threads or on Dask, with the progress bar and callback."""
     total = plan.total_cells
     log.info(
         "transitions: %d clips, %d frames, %d clip pairs, %.3g cells in %d chunks",
@@ -364,13 +392,11 @@ def library_transitions(
             on_progress(count[0], total)
 
     try:
-        if dask is not None:
+        if session is not None:
             from stimuli.library_dask import run_dask
 
-            results = run_dask(dask, lib, plan, k, thr, done)
-        else:
-            results = _run_threads(lib, plan, k, thr, n, done)
+            return run_dask(session, lib, plan, top_k, threshold, done)
+        return _run_threads(lib, plan, top_k, threshold, threads, done)
     finally:
         if bar is not None:
             bar.close()
-    return _table(lib, results, k)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import multiprocessing
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -175,3 +177,8 @@ def test_dask_local_cluster_gives_identical_rows(motions: dict[str, Motion]) -> 
     pd.testing.assert_frame_equal(single, on_dask)
     with pytest.raises(SearchError, match="local:N"):
         lt.library_transitions(motions, dask="local:zero", top_k=1)
+    # the cluster boots while the features are computed: a failure there still stops it
+    heads = WeightSet("heads-only", {"head": 0.0, "neck": 0.0})
+    with pytest.raises(WeightsError, match="no joint mapped"):
+        lt.library_transitions(motions, weights=heads, dask="local:1", top_k=1)
+    assert multiprocessing.active_children() == []
