@@ -37,6 +37,7 @@ with warnings.catch_warnings():
     from fastapi.testclient import TestClient
 
 from fake_clips import CLIP_FRAMES, client_time, fake_stimulus_set
+from forked_server import ForkedProcess
 
 ROOT = Path(__file__).resolve().parent.parent
 TEST_SECRET = "test-secret-0123456789abcdef0123456789"
@@ -258,7 +259,7 @@ def free_port() -> int:
 class LiveServer:
     settings: Settings
     port: int
-    process: subprocess.Popen[bytes] | None = None
+    process: subprocess.Popen[bytes] | ForkedProcess | None = None
     workers: int = 1  # > 1: served by ``transition-study run --workers N --no-seed``
 
     @property
@@ -266,40 +267,51 @@ class LiveServer:
         return f"http://127.0.0.1:{self.port}"
 
     def start(self) -> None:
-        env = {
+        """One process forked from :mod:`forked_server` (the app imported once per session),
+        or ``transition-study run --workers N`` as a subprocess when ``workers > 1``."""
+        if self.workers > 1:
+            self.process = self._run_workers()
+        else:
+            self.process = ForkedProcess(self.port, self._environ())
+        # generous: each worker of ``run --workers`` imports the app (15 s on a loaded box)
+        deadline = time.monotonic() + 120 * self.workers
+        while time.monotonic() < deadline:
+            if self.process.poll() is not None:
+                raise RuntimeError(f"server exited early: {self._stderr()}")
+            try:
+                if httpx.get(self.url + "/", timeout=0.5).status_code == 200:
+                    return
+            except httpx.TransportError:
+                time.sleep(0.02)
+        self.kill()  # never leave a server behind that came up too late
+        raise RuntimeError(f"server did not come up in {120 * self.workers} s")
+
+    def _environ(self) -> dict[str, str]:
+        return {
             **os.environ,
             "TS_DATABASE_URL": self.settings.database_url,
             "TS_DATA_DIR": str(self.settings.data_dir),
             "TS_SECRET_KEY": self.settings.secret_key.get_secret_value(),
             "TS_ENVIRONMENT": "test",
         }
-        command = [
-            *("-m", "uvicorn", "app.main:create_app", "--factory", "--log-level", "warning"),
-            *("--host", "127.0.0.1", "--port", str(self.port), "--timeout-keep-alive", "30"),
-        ]
-        if self.workers > 1:
-            command = [*("-m", "app.cli", "run", "--no-seed", "--workers", str(self.workers))]
-            command += ["--host", "127.0.0.1", "--port", str(self.port)]
-        self.process = subprocess.Popen(
+
+    def _run_workers(self) -> subprocess.Popen[bytes]:
+        command = [*("-m", "app.cli", "run", "--no-seed", "--workers", str(self.workers))]
+        command += ["--host", "127.0.0.1", "--port", str(self.port)]
+        return subprocess.Popen(
             [sys.executable, *command],
             cwd=ROOT,
-            env=env,
+            env=self._environ(),
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
         )
-        # generous: importing the app takes 15 s on a loaded box, and each worker imports it
-        deadline = time.monotonic() + 120 * self.workers
-        while time.monotonic() < deadline:
-            if self.process.poll() is not None:
-                err = self.process.stderr.read().decode() if self.process.stderr else ""
-                raise RuntimeError(f"server exited early: {err}")
-            try:
-                if httpx.get(self.url + "/", timeout=0.5).status_code == 200:
-                    return
-            except httpx.TransportError:
-                time.sleep(0.05)
-        self.kill()  # never leave a server behind that came up too late
-        raise RuntimeError(f"server did not come up in {120 * self.workers} s")
+
+    def _stderr(self) -> str:
+        if isinstance(self.process, ForkedProcess):
+            return self.process.stderr_text()
+        if self.process is not None and self.process.stderr is not None:
+            return self.process.stderr.read().decode()
+        return ""
 
     def kill(self) -> None:
         if self.process is not None and self.process.poll() is None:
@@ -318,14 +330,16 @@ class LiveServer:
         self._close()
 
     def _close(self) -> None:
-        if self.process is not None and self.process.stderr is not None:
+        if isinstance(self.process, ForkedProcess):
+            self.process.close()
+        elif self.process is not None and self.process.stderr is not None:
             self.process.stderr.close()
 
 
 @pytest.fixture
 def live_server() -> Iterator[Callable[..., LiveServer]]:
-    """Start uvicorn (a subprocess) for given settings (``workers=N``: N processes through
-    ``transition-study run``); stopped at teardown."""
+    """Start a uvicorn process for given settings (forked from :mod:`forked_server`;
+    ``workers=N``: N processes through ``transition-study run``); stopped at teardown."""
     servers: list[LiveServer] = []
 
     def start(settings: Settings, workers: int = 1) -> LiveServer:
