@@ -13,7 +13,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from app.settings import Settings
 
-TOKEN_COOKIE = "ts_participant"
+TOKEN_COOKIE = "ts_participant"  # the prefix: one cookie per study, see token_cookie()
 _TOKEN_SALT = "participant-token-v1"
 
 
@@ -21,6 +21,12 @@ _TOKEN_SALT = "participant-token-v1"
 class ParticipantToken:
     participant_id: str
     nonce: str
+
+
+def token_cookie(study_id: str) -> str:
+    """The cookie holding this browser's participant token for one study (study ids are
+    slugs, valid in cookie names): sessions of two studies never share a cookie."""
+    return f"{TOKEN_COOKIE}_{study_id}"
 
 
 def _serializer(settings: Settings) -> URLSafeSerializer:

@@ -23,7 +23,7 @@ import pytest
 from sqlalchemy import func, select
 
 from app.main import create_app
-from app.security import TOKEN_COOKIE
+from app.security import token_cookie
 from app.settings import Settings
 from app.storage import models
 from app.storage.db import make_engine, make_sessionmaker
@@ -139,22 +139,45 @@ class Bot:
     study_id: str = "demo"
     token: str | None = None
     answers: dict[str, int] = field(default_factory=dict)
+    start_params: dict[str, str] = field(default_factory=dict)
 
     @property
     def headers(self) -> dict[str, str]:
         return {"x-participant-token": self.token} if self.token else {}
 
-    def start(self, **params: str) -> httpx.Response:
-        resp = self.http.get(f"/s/{self.study_id}/start", params=params, headers=self.headers)
-        if TOKEN_COOKIE in resp.cookies:
-            self.token = resp.cookies[TOKEN_COOKIE]
+    def _keep_token(self, resp: httpx.Response) -> httpx.Response:
+        cookie = token_cookie(self.study_id)
+        if cookie in resp.cookies:
+            self.token = resp.cookies[cookie]
         self.http.cookies.clear()
+        return resp
+
+    def start(self, **params: str) -> httpx.Response:
+        """Open the study link: a resume redirects (and may issue a token); someone new gets
+        the consent page (200) and is enrolled by :meth:`post_form` ``("consent", ...)``."""
+        self.start_params = dict(params)
+        return self._keep_token(
+            self.http.get(f"/s/{self.study_id}/start", params=params, headers=self.headers)
+        )
+
+    def enrol(self, **params: str) -> httpx.Response:
+        """Open the study link and, as someone new, consent on its page (the enrolment);
+        the last response (a redirect once enrolled, else the refusal)."""
+        resp = self.start(**params)
+        if resp.status_code == 200 and self.token is None:
+            resp = self.post_form("consent", {"agree": "yes"})
         return resp
 
     def get(self, url: str) -> httpx.Response:
         return self.http.get(url, headers=self.headers)
 
     def post_form(self, step: str, data: Mapping[str, str]) -> httpx.Response:
+        if step == "consent" and self.token is None:  # consent on the arrival page enrols
+            return self._keep_token(
+                self.http.post(
+                    f"/s/{self.study_id}/start", params=self.start_params, data=dict(data)
+                )
+            )
         return self.http.post(f"/s/{self.study_id}/{step}", data=dict(data), headers=self.headers)
 
     def post_json(self, url: str, body: Any, key: str | None = None) -> httpx.Response:
@@ -164,6 +187,8 @@ class Bot:
         return self.http.post(url, json=body, headers=headers)
 
     def current_step(self) -> str:
+        if self.token is None:
+            return "consent"  # not enrolled yet: the arrival page asks for consent
         resp = self.get(f"/s/{self.study_id}/consent")
         if resp.status_code == 303:
             return resp.headers["location"].rsplit("/", 1)[-1]
@@ -368,7 +393,8 @@ def group_sizes(settings: Settings, study_id: str = "demo") -> dict[int, int]:
 
 
 def simultaneous_arrivals(base_url: str, n: int, prefix: str) -> list[int]:
-    """``n`` threads open the study link at the same moment; returns their status codes."""
+    """``n`` threads consent on the study link's page at the same moment (each one an
+    enrolment); returns their status codes."""
     import threading
 
     barrier = threading.Barrier(n)
@@ -379,8 +405,8 @@ def simultaneous_arrivals(base_url: str, n: int, prefix: str) -> list[int]:
 
         def arrive(k: int) -> None:
             barrier.wait()
-            statuses[k] = http.get(
-                "/s/demo/start", params={"participant": f"{prefix}-{k}"}
+            statuses[k] = http.post(  # consent on the arrival page: the enrolment
+                "/s/demo/start", params={"participant": f"{prefix}-{k}"}, data={"agree": "yes"}
             ).status_code
 
         threads = [threading.Thread(target=arrive, args=(k,)) for k in range(n)]

@@ -1,12 +1,16 @@
 """Scripted participants on an asyncio HTTP client, walking the whole study as the pages do.
 
 One coroutine per participant, so hundreds need no threads. Each follows the request sequence
-of a browser with ``app/static/js/study.js``: the link, every page GET (redirects followed one
-by one), the form POSTs, on the first clip page the session's clip JSON (cached afterwards, as
-the browser's HTTP cache does), one playback record per clip (``POST /api/playback`` with a
-fresh Idempotency-Key), the questionnaires as ``POST /api/responses`` with the page's key, and
-the completion page. Like the pages, a request answered 503 is retried after its
-``Retry-After`` (same key), and network errors and other 5xx are retried with backoff.
+of a browser with ``app/static/js/study.js``: the link (its consent page; consenting there
+enrols), every page GET (redirects followed one by one), the form POSTs with the page's
+participant id, on the first clip page the session's clip JSON (cached afterwards, as the
+browser's HTTP cache does), per clip a play start (``POST /api/playback/start``) and one
+playback record (``POST /api/playback``, each with a fresh Idempotency-Key), the questionnaires
+as ``POST /api/responses`` with the page's key, and the completion page; API requests carry
+``X-Participant-Id`` like study.js. Like the pages, a request answered 503 is retried after its
+``Retry-After`` (same key), and network errors and other 5xx are retried with backoff. A link
+or consent request that timed out is sent again: the recruiter id resumes the session that
+the lost answer may have created (the server then issues this client a new token).
 
 Used by ``benchmarks/load_study.py`` and by the concurrency regression tests;
 :func:`check_database` compares what the server acknowledged with what it stored.
@@ -28,7 +32,7 @@ from typing import Any
 import httpx
 from sqlalchemy import func, select
 
-from app.security import TOKEN_COOKIE, read_token
+from app.security import read_token, token_cookie
 from app.settings import Settings
 from app.storage import models
 from app.storage.db import make_engine, make_sessionmaker
@@ -44,6 +48,7 @@ _PRELOAD = re.compile(r'data-preload-urls="([^"]*)"')
 _PAGE = re.compile(r'name="page" value="(\d+)"')
 _KEY = re.compile(r'name="idempotency_key" value="([^"]+)"')
 _ITEM = re.compile(r'<fieldset class="likert" id="item-([^"]+)"')
+_PARTICIPANT = re.compile(r'data-participant-id="([^"]+)"')
 
 
 class FlowError(Exception):
@@ -97,6 +102,7 @@ class ScriptedParticipant:
     think_s: float = 0.0
     rng: random.Random = field(default_factory=random.Random)
     clip_cache: set[str] = field(default_factory=set)
+    participant_id: str = ""  # the page's data-participant-id, sent back like study.js
 
     async def _think(self) -> None:
         if self.think_s > 0:
@@ -149,6 +155,8 @@ class ScriptedParticipant:
             step = url.split("?", 1)[0].rstrip("/").rsplit("/", 1)[-1]
             resp = await self.request("GET", url, kind=f"GET {step}", expect=(200, 303))
             if resp.status_code == 200:
+                if found := _PARTICIPANT.search(resp.text):
+                    self.participant_id = found.group(1)
                 return step, resp.text
             url = resp.headers["location"]
         raise FlowError("redirect loop", url)
@@ -156,13 +164,13 @@ class ScriptedParticipant:
     async def post_form(self, step: str, data: dict[str, str]) -> str:
         """POST a step's form; the URL it redirects to."""
         url = f"/s/{self.study_id}/{step}"
+        data = {**data, "participant_id": self.participant_id}
         resp = await self.request("POST", url, kind=f"POST {step}", expect=(303,), data=data)
         return resp.headers["location"]
 
     async def post_json(self, url: str, body: dict[str, Any], key: str, kind: str) -> Any:
-        resp = await self.request(
-            "POST", url, kind=kind, expect=(201,), json=body, headers={"Idempotency-Key": key}
-        )
+        headers = {"Idempotency-Key": key, "X-Participant-Id": self.participant_id}
+        resp = await self.request("POST", url, kind=kind, expect=(201,), json=body, headers=headers)
         return resp.json()
 
     async def load_clips(self, html: str) -> str:
@@ -171,7 +179,16 @@ class ScriptedParticipant:
         preload = (_match(_PRELOAD, html, "preload urls").split()) or [clip_url]
         missing = [u for u in dict.fromkeys([clip_url, *preload]) if u not in self.clip_cache]
         await asyncio.gather(
-            *(self.request("GET", u, kind="GET clip json", expect=(200,)) for u in missing)
+            *(
+                self.request(
+                    "GET",
+                    u,
+                    kind="GET clip json",
+                    expect=(200,),
+                    headers={"X-Participant-Id": self.participant_id},
+                )
+                for u in missing
+            )
         )
         self.clip_cache.update(missing)
         return clip_url.rsplit("/", 1)[-1]
@@ -187,8 +204,15 @@ class ScriptedParticipant:
 
     async def _walk(self, outcome: Outcome) -> None:
         start = f"/s/{self.study_id}/start?participant={self.label}"
-        resp = await self.request("GET", start, kind="GET start", expect=(303,))
-        outcome.token = resp.cookies.get(TOKEN_COOKIE)
+        # the link shows the consent page (200); consenting there enrols. A retried link or
+        # consent (timed out, 5xx) whose first try enrolled resumes that session (303).
+        resp = await self.request("GET", start, kind="GET start", expect=(200, 303))
+        if resp.status_code == 200:
+            await self._think()
+            resp = await self.request(
+                "POST", start, kind="POST consent", expect=(303,), data={"agree": "yes"}
+            )
+        outcome.token = self.client.cookies.get(token_cookie(self.study_id))
         url = resp.headers["location"]
         for asset in STATIC_ASSETS:
             await self.request("GET", asset, kind="GET static", expect=(200,))
@@ -214,6 +238,8 @@ class ScriptedParticipant:
 
     async def _watch(self, step: str, html: str, outcome: Outcome) -> str:
         clip_id = await self.load_clips(html)
+        started = {"clip_id": clip_id, "started_at": _iso(time.time() - 6.0)}
+        await self.post_json("/api/playback/start", started, uuid.uuid4().hex, "POST play start")
         body = {
             "clip_id": clip_id,
             "frames_drawn": 100_000,  # at least the clip's frame count: a complete playthrough

@@ -19,7 +19,7 @@ from fastapi.openapi.utils import get_openapi
 from fastapi.routing import APIRoute, iter_route_contexts
 
 from app.experimenter.auth import current_experimenter
-from app.participant.deps import participant_token
+from app.participant.deps import api_token, participant_token
 
 _UNSAFE = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 DESCRIPTIONS: dict[int, str] = {
@@ -69,7 +69,7 @@ def error_statuses(path: str, route: APIRoute, method: str) -> set[int]:
         statuses |= {401, 403}
         if method in _UNSAFE:
             statuses.add(409)
-    if participant_token in calls:
+    if participant_token in calls or api_token in calls:
         statuses |= {403, 404, 409}
     if path.startswith("/s/"):
         statuses |= {404, 409}

@@ -12,7 +12,7 @@ from datetime import datetime, timedelta
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import func, select
+from sqlalchemy import ColumnElement, func, or_, select
 from sqlalchemy.orm import Session
 
 from app.errors import ConflictError, InvalidResponseError, NotFoundError
@@ -25,6 +25,7 @@ from app.storage.models import (
     AuditEntry,
     Participant,
     Playback,
+    PlayStart,
     Response,
     ScreeningAnswer,
     Stimulus,
@@ -32,9 +33,11 @@ from app.storage.models import (
     utcnow,
 )
 from app.study.catalog import get_study
+from app.study.exits import EXPERIMENTER_REASON
 from app.study.export import reported_status
 from app.study.flow import Step
 from app.study.motion_sources import StudySourceError
+from app.study.playback_summary import play_summaries
 from app.study.seeding import Builder, seed_study
 from app.study.study_file import StudyConfig, StudyFileError, parse_study
 from stimuli.errors import StimuliError
@@ -125,6 +128,11 @@ def enrolment(session: Session, study_id: str, *, now: datetime | None = None) -
             "frames_dropped": dropped,
             "dropped_fraction": dropped / (drawn + dropped) if drawn + dropped else 0.0,
             "participants_with_drops": problem_ids,
+            "participants_flagged": sorted(
+                pid
+                for pid, summary in play_summaries(session, [p.id for p in real]).items()
+                if summary.flag_partial_plays or summary.flag_dropped_frames
+            ),
         },
         "pilot_sessions": len(people) - len(real),
         "total": len(real),
@@ -136,9 +144,16 @@ def enrolment(session: Session, study_id: str, *, now: datetime | None = None) -
 
 
 def participants(
-    session: Session, study_id: str, *, now: datetime | None = None
+    session: Session,
+    study_id: str,
+    *,
+    now: datetime | None = None,
+    query: str = "",
+    label_hash: str | None = None,
 ) -> list[dict[str, Any]]:
-    """One summary per participant (pseudonymous ids only), newest first."""
+    """One summary per participant with the recruiter ids and playback flags, newest first;
+    ``query`` keeps those whose id or recruiter ids contain it (or whose recruiter id hashes
+    to ``label_hash``: studies that keep only the hash)."""
     _, config = get_study(session, study_id)
     now = now or utcnow()
     timeout = timedelta(minutes=config.abandonment_timeout_minutes)
@@ -150,11 +165,25 @@ def participants(
             .group_by(Response.participant_id)
         ).all()
     )
-    rows = session.scalars(
-        select(Participant)
-        .where(Participant.study_id == study_id)
-        .order_by(Participant.started_at.desc(), Participant.id)
-    )
+    stmt = select(Participant).where(Participant.study_id == study_id)
+    if query:
+        literal = query.lower().replace("\\", "\\\\").replace("%", "\\%").replace("_", "\\_")
+        needle = f"%{literal}%"  # the query's % and _ are literal characters, not wildcards
+        matches: list[ColumnElement[bool]] = [
+            func.lower(column).like(needle, escape="\\")
+            for column in (
+                Participant.id,
+                Participant.prolific_pid,
+                Participant.prolific_study_id,
+                Participant.prolific_session_id,
+                Participant.participant_label,
+            )
+        ]
+        if label_hash is not None:
+            matches.append(Participant.recruiter_label_hash == label_hash)
+        stmt = stmt.where(or_(*matches))
+    rows = list(session.scalars(stmt.order_by(Participant.started_at.desc(), Participant.id)))
+    plays = play_summaries(session, [p.id for p in rows])
     return [
         {
             "id": p.id,
@@ -166,6 +195,11 @@ def participants(
             "started_at": _iso(p.started_at),
             "completed_at": _iso(p.completed_at),
             "answers": int(answered.get(p.id, 0)),
+            "recruiter_id": p.prolific_pid or p.participant_label,
+            "prolific_session_id": p.prolific_session_id,
+            "browser_switches": p.browser_switches,
+            "flag_partial_plays": plays[p.id].flag_partial_plays,
+            "flag_dropped_frames": plays[p.id].flag_dropped_frames,
         }
         for p in rows
     ]
@@ -249,6 +283,20 @@ def participant_detail(
         "exclusion_reason": p.exclusion_reason,
         "assignment_reason": assignment.reason if assignment else "",
         "recruiter_source": p.recruiter_source,
+        "prolific_pid": p.prolific_pid,
+        "prolific_study_id": p.prolific_study_id,
+        "prolific_session_id": p.prolific_session_id,
+        "participant_label": p.participant_label,
+        "browser_switches": p.browser_switches,
+        "excluded_by_experimenter": p.status == "excluded"
+        and (p.exclusion_reason or "").startswith(EXPERIMENTER_REASON),
+        "play_starts": [
+            {"step": s.step, "after_reload": s.after_reload, "at": _iso(s.received_at)}
+            for s in session.scalars(
+                select(PlayStart).where(PlayStart.participant_id == p.id).order_by(PlayStart.id)
+            )
+        ],
+        "flags": play_summaries(session, [p.id])[p.id],
         "user_agent": p.user_agent,
         "answers": answers,
         "playbacks": playbacks,
@@ -269,19 +317,19 @@ def exclude_participant(
         )
     if p.status == "excluded":
         raise ConflictError(f"participant {p.id!r} is already excluded", slug="already-excluded")
-    previous = p.status
+    previous, previous_step = p.status, p.step
     p.status = "excluded"
     if p.step != Step.done.value:
         p.step = Step.excluded.value  # an in-progress session ends here
     p.excluded_at = utcnow()
-    p.exclusion_reason = f"excluded by the experimenter: {reason}"
+    p.exclusion_reason = EXPERIMENTER_REASON + reason
     audit(
         session,
         actor,
         "exclude",
         study_id=study_id,
         subject=p.id,
-        detail={"reason": reason, "previous_status": previous},
+        detail={"reason": reason, "previous_status": previous, "previous_step": previous_step},
     )
     session.commit()
     return p

@@ -1,18 +1,19 @@
-"""Experimenter pages about participants: the list, one participant's detail, exclude and
-withdraw (both written to the audit log)."""
+"""Experimenter pages about participants: the list (searchable by recruiter id), one
+participant's detail, exclude (confirmed) and undo, reset and withdraw (all audit-logged)."""
 
 from __future__ import annotations
 
 from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse, Response
+from sqlalchemy.orm import Session
 
 from app.experimenter import dashboard_data as data
 from app.experimenter.audit_trail import ReadsStudyData
-from app.experimenter.auth import (
-    CurrentExperimenter,
-)
+from app.experimenter.auth import CurrentExperimenter, CurrentUser
 from app.experimenter.pages import FormDep, render, see_other
-from app.participant.deps import SessionDep
+from app.experimenter.participant_actions import reset_session, undo_exclusion
+from app.participant.deps import SessionDep, SettingsDep
+from app.security import keyed_hash
 from app.study.catalog import get_study
 
 router = APIRouter(tags=["experimenter"])
@@ -24,12 +25,18 @@ router = APIRouter(tags=["experimenter"])
     dependencies=[ReadsStudyData],
 )
 def show_participants(
-    study_id: str, request: Request, user: CurrentExperimenter, session: SessionDep
+    study_id: str,
+    request: Request,
+    user: CurrentExperimenter,
+    session: SessionDep,
+    settings: SettingsDep,
 ) -> HTMLResponse:
-    """Every participant of the study by pseudonymous id."""
+    """Every participant of the study (``?q=`` finds a recruiter id or participant id)."""
     study, _ = get_study(session, study_id)
-    rows = data.participants(session, study_id)
-    return render(request, "participants.html", user, study=study, rows=rows)
+    query = request.query_params.get("q", "").strip()[:128]
+    label_hash = keyed_hash(settings, f"label:{study_id}", query) if query else None
+    rows = data.participants(session, study_id, query=query, label_hash=label_hash)
+    return render(request, "participants.html", user, study=study, rows=rows, query=query)
 
 
 @router.get(
@@ -54,11 +61,16 @@ def show_participant(
 def submit_exclude(
     study_id: str,
     participant_id: str,
+    request: Request,
     user: CurrentExperimenter,
     session: SessionDep,
     form: FormDep,
 ) -> Response:
-    """Exclude a participant (kept in the data with status excluded; logged)."""
+    """Exclude a participant (kept in the data with status excluded; confirmed; logged)."""
+    if form.get("confirm") != "yes":
+        return _detail_error(
+            request, user, session, study_id, participant_id, "tick the box to confirm"
+        )
     data.exclude_participant(
         session, study_id, participant_id, actor=user.username, reason=form.get("reason", "")
     )
@@ -76,18 +88,64 @@ def submit_withdraw(
 ) -> Response:
     """Delete all data of a participant (typed confirmation required; logged)."""
     if form.get("confirm", "").strip() != participant_id:
-        study, _ = get_study(session, study_id)
-        detail = data.participant_detail(session, study_id, participant_id)
-        return render(
+        return _detail_error(
             request,
-            "participant.html",
             user,
-            study=study,
-            p=detail,
-            error="type the participant id to confirm the withdrawal",
-            status_code=422,
+            session,
+            study_id,
+            participant_id,
+            "type the participant id to confirm the withdrawal",
         )
     data.withdraw_participant(
         session, study_id, participant_id, actor=user.username, reason=form.get("reason", "")
     )
     return see_other(f"/dashboard/studies/{study_id}/participants?withdrawn={participant_id}")
+
+
+def _detail_error(
+    request: Request,
+    user: CurrentUser,
+    session: Session,
+    study_id: str,
+    participant_id: str,
+    error: str,
+) -> HTMLResponse:
+    """The participant page again with ``error`` (422), nothing changed."""
+    study, _ = get_study(session, study_id)
+    detail = data.participant_detail(session, study_id, participant_id)
+    return render(
+        request, "participant.html", user, study=study, p=detail, error=error, status_code=422
+    )
+
+
+@router.post("/dashboard/studies/{study_id}/participants/{participant_id}/undo-exclusion")
+def submit_undo_exclusion(
+    study_id: str, participant_id: str, user: CurrentExperimenter, session: SessionDep
+) -> Response:
+    """Take back an exclusion by the experimenter (logged)."""
+    undo_exclusion(session, study_id, participant_id, actor=user.username)
+    return see_other(f"/dashboard/studies/{study_id}/participants/{participant_id}")
+
+
+@router.post("/dashboard/studies/{study_id}/participants/{participant_id}/reset")
+def submit_reset(
+    study_id: str,
+    participant_id: str,
+    request: Request,
+    user: CurrentExperimenter,
+    session: SessionDep,
+    settings: SettingsDep,
+    form: FormDep,
+) -> Response:
+    """Start a session over (typed confirmation; logged): the link then starts it again."""
+    if form.get("confirm", "").strip() != participant_id:
+        return _detail_error(
+            request,
+            user,
+            session,
+            study_id,
+            participant_id,
+            "type the participant id to confirm the reset",
+        )
+    reset_session(session, settings, study_id, participant_id, actor=user.username)
+    return see_other(f"/dashboard/studies/{study_id}/participants?reset={participant_id}")

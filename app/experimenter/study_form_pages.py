@@ -21,9 +21,9 @@ from app.experimenter.auth import CurrentExperimenter, CurrentUser
 from app.experimenter.dashboard_data import audit
 from app.experimenter.pages import FormDep, render, see_other, study_page
 from app.participant.deps import SessionDep, SettingsDep
+from app.participant.enrolment import enrol_preview
 from app.participant.pages import COOKIE_MAX_AGE_S
-from app.participant.participation import enrol_preview
-from app.security import TOKEN_COOKIE, make_token
+from app.security import make_token, token_cookie
 from app.settings import Settings
 from app.study.catalog import get_study
 
@@ -261,12 +261,13 @@ def submit_preview(
     enrolment = enrol_preview(
         session, settings, config, user_agent=request.headers.get("user-agent"), rng=_rng
     )
+    assert enrolment.participant is not None  # a preview always creates its session
+    assert enrolment.nonce is not None
     audit(session, user.username, "preview", study_id=study_id, subject=enrolment.participant.id)
     session.commit()
     response = see_other(f"/s/{study_id}/consent")
-    assert enrolment.nonce is not None
     response.set_cookie(
-        TOKEN_COOKIE,
+        token_cookie(study_id),
         make_token(settings, enrolment.participant.id, enrolment.nonce),
         max_age=COOKIE_MAX_AGE_S,
         httponly=True,

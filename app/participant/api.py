@@ -1,4 +1,5 @@
-"""JSON API used by the study pages: clip data for the player, answers, playback records.
+"""JSON API used by the study pages: clip data for the player, answers, play starts and
+playback records.
 Each route is one thread-pool call holding one short transaction (read, or write)."""
 
 from __future__ import annotations
@@ -9,9 +10,17 @@ from fastapi import APIRouter, Header, Request
 from fastapi.responses import JSONResponse, Response
 
 from app.errors import ForbiddenError, InvalidResponseError, NotFoundError
-from app.participant.api_models import PlaybackIn, PlaybackOut, ResponsesIn, ResponsesOut
-from app.participant.deps import DatabaseDep, SettingsDep, TokenDep, load_participant
+from app.participant.api_models import (
+    PlaybackIn,
+    PlaybackOut,
+    PlayStartIn,
+    PlayStartOut,
+    ResponsesIn,
+    ResponsesOut,
+)
+from app.participant.deps import ApiTokenDep, DatabaseDep, SettingsDep, load_participant
 from app.participant.idempotency import checked_key
+from app.participant.play_starts import record_play_start
 from app.participant.responses import save_responses
 from app.participant.session_clips import record_playback, visible_stimulus
 from app.storage.models import Participant
@@ -35,7 +44,7 @@ def _same_participant(participant: Participant, claimed: str | None) -> None:
 
 
 @router.get("/clips/{clip_id}")
-def read_clip(clip_id: str, token: TokenDep, db: DatabaseDep, settings: SettingsDep) -> Response:
+def read_clip(clip_id: str, token: ApiTokenDep, db: DatabaseDep, settings: SettingsDep) -> Response:
     """The player clip JSON of a clip of this participant's session (from the first clip step).
 
     Clip ids are random and a clip never changes, so the browser may cache it: the first clip
@@ -63,7 +72,7 @@ def read_clip(clip_id: str, token: TokenDep, db: DatabaseDep, settings: Settings
 def submit_responses(
     body: ResponsesIn,
     request: Request,
-    token: TokenDep,
+    token: ApiTokenDep,
     db: DatabaseDep,
     settings: SettingsDep,
     idempotency_key: KeyHeader = None,
@@ -99,7 +108,7 @@ def submit_responses(
 @router.post("/playback", status_code=201, response_model=PlaybackOut)
 def submit_playback(
     body: PlaybackIn,
-    token: TokenDep,
+    token: ApiTokenDep,
     db: DatabaseDep,
     settings: SettingsDep,
     idempotency_key: KeyHeader = None,
@@ -111,4 +120,22 @@ def submit_playback(
         _same_participant(participant, body.participant_id)
         _, config = get_study(session, participant.study_id)
         status, out = record_playback(session, participant, config, body, key=key)
+    return JSONResponse(out, status_code=status)
+
+
+@router.post("/playback/start", status_code=201, response_model=PlayStartOut)
+def submit_play_start(
+    body: PlayStartIn,
+    token: ApiTokenDep,
+    db: DatabaseDep,
+    settings: SettingsDep,
+    idempotency_key: KeyHeader = None,
+) -> JSONResponse:
+    """Record a press of Play before the clip plays (so a reload during a play counts)."""
+    key = _key(idempotency_key, body.idempotency_key)
+    with db.writing() as session:
+        participant = load_participant(session, settings, token, lock=True)
+        _same_participant(participant, body.participant_id)
+        _, config = get_study(session, participant.study_id)
+        status, out = record_play_start(session, participant, config, body, key=key)
     return JSONResponse(out, status_code=status)

@@ -92,3 +92,17 @@ class PlaybackOut(BaseModel):
     playback_id: int
     complete: bool
     can_continue: bool
+
+
+class PlayStartIn(_Body):
+    """A press of Play on a clip page, sent before the first frame is drawn."""
+
+    clip_id: Annotated[str, Field(min_length=1, max_length=64)]
+    started_at: ClientTime | None = None
+    idempotency_key: IdempotencyKey | None = None
+    participant_id: Annotated[str, Field(max_length=32)] | None = None
+
+
+class PlayStartOut(BaseModel):
+    play_start_id: int
+    after_reload: bool

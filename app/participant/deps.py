@@ -1,7 +1,13 @@
 """FastAPI dependencies: settings, the database, a DB session (experimenter pages), and the
 participant's token. Participant routes open their own short transactions
 (:class:`~app.storage.db.Database`) and load the participant inside them with
-:func:`load_participant`, so a transaction never spans two thread-pool calls."""
+:func:`load_participant`, so a transaction never spans two thread-pool calls.
+
+Browsers hold one token cookie per study (:func:`app.security.token_cookie`); scripted clients
+send the token in a header. Every study page carries the participant id it was made for
+(hidden form field ``participant_id``, header ``X-Participant-Id`` from study.js), so a tab
+left over from a session that another study link replaced in this browser is told so (409
+``stale-tab``) instead of answering for the new session."""
 
 from __future__ import annotations
 
@@ -12,15 +18,23 @@ from fastapi import Depends, Request
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.errors import ForbiddenError, NotFoundError
+from app.errors import ConflictError, ForbiddenError, NotFoundError
 from app.participant.participation import is_abandoned, session_expired
-from app.security import TOKEN_COOKIE, ParticipantToken, keyed_hash, read_token, same_hash
+from app.security import (
+    TOKEN_COOKIE,
+    ParticipantToken,
+    keyed_hash,
+    read_token,
+    same_hash,
+    token_cookie,
+)
 from app.settings import Settings
 from app.storage.db import Database
 from app.storage.models import Participant, utcnow
 from app.study.catalog import get_study
 
 TOKEN_HEADER = "x-participant-token"
+PARTICIPANT_HEADER = "x-participant-id"
 
 
 def get_app_settings(request: Request) -> Settings:
@@ -39,9 +53,18 @@ SettingsDep = Annotated[Settings, Depends(get_app_settings)]
 SessionDep = Annotated[Session, Depends(get_session)]
 
 
-def raw_token(request: Request) -> str | None:
-    """The participant token from the cookie (browsers) or the header (scripted clients)."""
-    return request.cookies.get(TOKEN_COOKIE) or request.headers.get(TOKEN_HEADER)
+def raw_token(request: Request, study_id: str | None = None) -> str | None:
+    """The participant token from the header (scripted clients) or the study's cookie
+    (browsers); without ``study_id``, any participant cookie (is there a participant here?)."""
+    header = request.headers.get(TOKEN_HEADER)
+    if header or study_id is not None:
+        return header or request.cookies.get(token_cookie(study_id or ""))
+    return next(iter(_cookie_tokens(request)), None)
+
+
+def _cookie_tokens(request: Request) -> list[str]:
+    prefix = TOKEN_COOKIE + "_"
+    return [v for k, v in request.cookies.items() if k.startswith(prefix)]
 
 
 def get_database(request: Request) -> Database:
@@ -53,16 +76,25 @@ def get_database(request: Request) -> Database:
 DatabaseDep = Annotated[Database, Depends(get_database)]
 
 
-async def participant_token(request: Request) -> ParticipantToken:
-    """The verified participant token of the request (no database work, no thread)."""
-    settings: Settings = request.app.state.settings
-    raw = raw_token(request)
-    if raw is None:
-        raise ForbiddenError(
-            "there is no participant session in this browser; please open the study link "
-            "you were given",
-            slug="no-session",
-        )
+def stale_tab(claimed: str) -> ConflictError:
+    """The error for a page made for ``claimed`` when this browser now holds another session."""
+    return ConflictError(
+        f"this page belongs to an earlier session ({claimed}): another study link was opened "
+        "in this browser since, and this browser now continues that one. Nothing was saved "
+        "from this page; please close this tab and go on in the newest one",
+        slug="stale-tab",
+    )
+
+
+def _no_session() -> ForbiddenError:
+    return ForbiddenError(
+        "there is no participant session in this browser; please open the study link "
+        "you were given",
+        slug="no-session",
+    )
+
+
+def _read(settings: Settings, raw: str) -> ParticipantToken:
     token = read_token(settings, raw)
     if token is None:
         raise ForbiddenError(
@@ -72,7 +104,41 @@ async def participant_token(request: Request) -> ParticipantToken:
     return token
 
 
+async def participant_token(study_id: str, request: Request) -> ParticipantToken:
+    """The verified token of study ``study_id`` (the path's) for a study page: the header, or
+    the study's cookie (no database work, no thread)."""
+    settings: Settings = request.app.state.settings
+    raw = raw_token(request, study_id)
+    if raw is None:
+        raise _no_session()
+    return _read(settings, raw)
+
+
+async def api_token(request: Request) -> ParticipantToken:
+    """The verified token of an API request: the header token, or the study cookie holding
+    the session that ``X-Participant-Id`` names (the only cookie when none is named)."""
+    settings: Settings = request.app.state.settings
+    claimed = request.headers.get(PARTICIPANT_HEADER) or None
+    header = request.headers.get(TOKEN_HEADER)
+    raws = [header] if header else _cookie_tokens(request)
+    if not raws:
+        raise _no_session()
+    tokens = [_read(settings, raw) for raw in raws]
+    if claimed is None:
+        if len(tokens) > 1:
+            raise ConflictError(
+                "this browser holds sessions of several studies; please reload the page",
+                slug="several-sessions",
+            )
+        return tokens[0]
+    for token in tokens:
+        if token.participant_id == claimed:
+            return token
+    raise stale_tab(claimed)
+
+
 TokenDep = Annotated[ParticipantToken, Depends(participant_token)]
+ApiTokenDep = Annotated[ParticipantToken, Depends(api_token)]
 
 
 def load_participant(
@@ -88,10 +154,18 @@ def load_participant(
         )
     if not same_hash(participant.browser_nonce_hash, keyed_hash(settings, "nonce", token.nonce)):
         raise ForbiddenError(
-            "this token belongs to another browser session of the participant",
-            slug="token-mismatch",
+            "this session was continued in another browser (the study link was opened "
+            "there), so this browser can no longer answer for it; please go on in the "
+            "other browser, or open your study link again here to continue here",
+            slug="session-moved",
         )
     _, config = get_study(session, participant.study_id)
     if is_abandoned(participant, config, utcnow()):
         raise session_expired(config)
     return participant
+
+
+def check_page_participant(participant: Participant, claimed: str | None) -> None:
+    """Refuse a form made for another participant than the one this browser now holds."""
+    if claimed and claimed != participant.id:
+        raise stale_tab(claimed)

@@ -22,14 +22,14 @@ from app.participant.deps import (
     DatabaseDep,
     SettingsDep,
     TokenDep,
+    check_page_participant,
     load_participant,
     raw_token,
 )
+from app.participant.enrolment import arrival_is_new, enrol, recruitment_from_query
 from app.participant.idempotency import checked_key
 from app.participant.participation import (
     current_at,
-    enrol,
-    recruitment_from_query,
     require_study,
     submit_consent,
     submit_instructions,
@@ -37,15 +37,18 @@ from app.participant.participation import (
 )
 from app.participant.responses import items_for, save_responses
 from app.participant.session_clips import (
-    complete_playbacks,
+    clip_state,
     session_clip_ids,
     stimulus_for_step,
     submit_clip,
 )
-from app.security import TOKEN_COOKIE, make_token, read_token
+from app.participant.withdrawal import withdraw
+from app.security import make_token, read_token, token_cookie
+from app.settings import Settings
 from app.storage.db import Database
 from app.storage.models import Participant, utcnow
 from app.study.catalog import get_study
+from app.study.exits import exit_offer
 from app.study.flow import CLIP_STEPS, QUESTION_STEPS, At, Step, flow_places, parse_at
 from app.study.study_file import StudyConfig
 
@@ -90,31 +93,52 @@ def show_index(request: Request) -> HTMLResponse:
     return HTMLResponse(html)
 
 
-@router.get("/s/{study_id}/start")
-def start_study(
-    study_id: str, request: Request, db: DatabaseDep, settings: SettingsDep
+def _consent_page(request: Request, config: StudyConfig) -> HTMLResponse:
+    """The arrival page of someone new: consent, posted back to the link (nothing stored)."""
+    action = request.url.path + (f"?{request.url.query}" if request.url.query else "")
+    places = [p for p in flow_places(len(config.pair_ids)) if p.step is not Step.done]
+    return _render(
+        request,
+        "participant/consent.html",
+        config,
+        step=Step.consent,
+        progress=(1, len(places)),
+        consent_action=action,
+    )
+
+
+def _arrive(
+    study_id: str, request: Request, db: Database, settings: Settings, *, consented: bool
 ) -> Response:
-    """Arrival from a recruitment link: enrol (balanced assignment) or resume, then redirect."""
     recruitment = recruitment_from_query(request.query_params)
     with db.reading() as session:
         _, config = get_study(session, study_id)
     request.app.state.contacts[config.id] = config.contact
-    raw = raw_token(request)
-    with db.writing() as session:  # the enrolment takes the study lock
+    raw = raw_token(request, study_id)
+    token = read_token(settings, raw) if raw else None
+    if not consented:  # someone new only sees the consent page: a read, no study lock
+        with db.reading() as session:
+            new = arrival_is_new(session, settings, config, recruitment, token=token)
+        if new:
+            return _consent_page(request, config)
+    with db.writing() as session:  # resuming or enrolling takes the study lock
         enrolment = enrol(
             session,
             settings,
             config,
             recruitment,
-            token=read_token(settings, raw) if raw else None,
+            token=token,
             user_agent=request.headers.get("user-agent"),
             rng=_rng,
+            consented=consented,
         )
     participant = enrolment.participant
+    if participant is None:  # a new arrival after all (the session went meanwhile)
+        return _consent_page(request, config)
     response = _see_other(_step_url(request, study_id, current_at(participant)))
     if enrolment.nonce is not None:
         response.set_cookie(
-            TOKEN_COOKIE,
+            token_cookie(study_id),
             make_token(settings, participant.id, enrolment.nonce),
             max_age=COOKIE_MAX_AGE_S,
             httponly=True,
@@ -123,6 +147,62 @@ def start_study(
             path="/",
         )
     return response
+
+
+@router.get("/s/{study_id}/start")
+def start_study(
+    study_id: str, request: Request, db: DatabaseDep, settings: SettingsDep
+) -> Response:
+    """Arrival from a recruitment link: resume (in this or another browser) or, for someone
+    new, the consent page; a link preview or monitor that only GETs it enrols nobody."""
+    return _arrive(study_id, request, db, settings, consented=False)
+
+
+@router.post("/s/{study_id}/start")
+def consent_and_start(
+    study_id: str, request: Request, form: FormDep, db: DatabaseDep, settings: SettingsDep
+) -> Response:
+    """Consent given on the arrival page: enrol (balanced assignment), then redirect; someone
+    already enrolled (a resubmitted form, a resumed link) goes on where they are."""
+    if form.get("agree") != "yes":
+        raise InvalidResponseError(
+            "please tick the consent box to take part, or close this page to leave",
+            errors=[{"field": "agree", "message": "must be ticked", "given": None}],
+        )
+    return _arrive(study_id, request, db, settings, consented=True)
+
+
+@router.get("/s/{study_id}/withdraw", response_class=HTMLResponse)
+def show_withdraw(
+    study_id: str, request: Request, token: TokenDep, db: DatabaseDep, settings: SettingsDep
+) -> Response:
+    """Ask an in-progress participant to confirm that they want to stop."""
+    with db.reading() as session:
+        participant = load_participant(session, settings, token, lock=False)
+        require_study(participant, study_id)
+        _, config = get_study(session, study_id)
+    if participant.status != "in_progress":
+        return _see_other(_step_url(request, study_id, current_at(participant)))
+    return _render(request, "participant/withdraw.html", config, participant=participant)
+
+
+@router.post("/s/{study_id}/withdraw")
+def submit_withdraw(
+    study_id: str,
+    request: Request,
+    form: FormDep,
+    token: TokenDep,
+    db: DatabaseDep,
+    settings: SettingsDep,
+) -> Response:
+    """Stop taking part: the session ends on the exit page (with the withdrawn code, if any)."""
+    with db.writing() as session:
+        participant = load_participant(session, settings, token, lock=True)
+        require_study(participant, study_id)
+        check_page_participant(participant, form.get("participant_id"))
+        if form.get("confirm") == "yes":
+            withdraw(session, participant)
+    return _see_other(_step_url(request, study_id, current_at(participant)))
 
 
 def _known_step(step_name: str) -> At:
@@ -201,16 +281,19 @@ def _context(
             if n_pairs > 1:
                 heading = f"Animation {2 * at.block + n} of {2 * n_pairs}"
             paragraphs = config.sequence_intro
-        watched = complete_playbacks(session, participant, at) > 0
+        state = clip_state(session, participant, config, at)
         context.update(
             heading=heading,
             paragraphs=paragraphs,
             clip_id=stimulus.id,
-            watched=watched,
+            clip_state=state,
+            watched=state.can_continue,
             preload_urls=[
                 f"/api/clips/{c}" for c in session_clip_ids(session, participant, config)
             ],
         )
+    elif step in (Step.done, Step.excluded):
+        context.update(exit=exit_offer(config, participant))
     elif step in QUESTION_STEPS:
         n = 1 if step is Step.questionnaire_1 else 2
         if step is Step.comparison:
@@ -245,6 +328,7 @@ def submit_step(
     with db.writing() as session:
         participant = load_participant(session, settings, token, lock=True)
         require_study(participant, study_id)
+        check_page_participant(participant, form.get("participant_id"))
         _, config = get_study(session, study_id)
         request.app.state.contacts[config.id] = config.contact
         if at != current_at(participant):
@@ -257,7 +341,7 @@ def submit_step(
         elif step is Step.instructions:
             submit_instructions(session, participant, config, page=_int_field(form, "page"))
         elif step in CLIP_STEPS:
-            submit_clip(session, participant)
+            submit_clip(session, participant, config)
         elif step in QUESTION_STEPS:
             answers = _answers_from_form(config, step, form)
             key = checked_key(form.get("idempotency_key"), field="idempotency_key")

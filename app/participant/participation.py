@@ -1,32 +1,20 @@
-"""A participant's way through the flow: enrolment, the step pages and playback records.
+"""A participant's way through the flow: the step pages before the clips (consent, screening,
+instructions) and where the participant is (enrolment: :mod:`app.participant.enrolment`).
 
 Every function validates fully, writes in the caller's transaction and commits, so an answer
 is acknowledged only once it is stored."""
 
 from __future__ import annotations
 
-import random
-import re
 from collections.abc import Mapping
-from dataclasses import dataclass
 from datetime import datetime, timedelta
 from typing import Any
 
-from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.errors import ConflictError, ForbiddenError, InvalidResponseError
-from app.participant.assignment import assign, lock_study
-from app.participant.target import refuse_when_full
-from app.security import (
-    ParticipantToken,
-    keyed_hash,
-    new_nonce,
-    new_participant_id,
-    same_hash,
-)
-from app.settings import Settings
 from app.storage.models import Participant, ScreeningAnswer, utcnow
+from app.study.exits import SCREENING_REASON
 from app.study.flow import (
     At,
     Step,
@@ -34,200 +22,6 @@ from app.study.flow import (
     parse_at,
 )
 from app.study.study_file import StudyConfig
-
-_LABEL_RE = re.compile(r"^[A-Za-z0-9_.@:-]{1,128}$")
-
-
-@dataclass(frozen=True, slots=True)
-class Recruitment:
-    """Recruitment parameters from the study link (raw values; stored only hashed)."""
-
-    source: str
-    label: str | None = None
-    recruiter_study: str | None = None
-    recruiter_session: str | None = None
-
-
-@dataclass(frozen=True, slots=True)
-class Enrolment:
-    participant: Participant
-    nonce: str | None  # set when a new browser token must be issued
-    resumed: bool
-
-
-def recruitment_from_query(params: Mapping[str, str]) -> Recruitment:
-    """Read ``PROLIFIC_PID``/``STUDY_ID``/``SESSION_ID`` or ``participant`` from the link."""
-    errors = [
-        {"field": name, "message": "must be 1-128 letters, digits or _.@:-", "given": value}
-        for name in ("PROLIFIC_PID", "STUDY_ID", "SESSION_ID", "participant")
-        if (value := params.get(name)) is not None and not _LABEL_RE.match(value)
-    ]
-    if errors:
-        raise InvalidResponseError(
-            "the study link has malformed recruitment parameters: "
-            + ", ".join(e["field"] for e in errors),
-            errors=errors,
-            slug="invalid-link",
-        )
-    if pid := params.get("PROLIFIC_PID"):
-        return Recruitment("prolific", pid, params.get("STUDY_ID"), params.get("SESSION_ID"))
-    if label := params.get("participant"):
-        return Recruitment("label", label)
-    return Recruitment("anonymous")
-
-
-def _hash(settings: Settings, study_id: str, kind: str, value: str | None) -> str | None:
-    return None if value is None else keyed_hash(settings, f"{kind}:{study_id}", value)
-
-
-def token_matches(settings: Settings, participant: Participant, token: ParticipantToken) -> bool:
-    """Whether ``token`` is this participant's browser token."""
-    return participant.id == token.participant_id and same_hash(
-        participant.browser_nonce_hash, keyed_hash(settings, "nonce", token.nonce)
-    )
-
-
-def enrol(
-    session: Session,
-    settings: Settings,
-    config: StudyConfig,
-    recruitment: Recruitment,
-    *,
-    token: ParticipantToken | None,
-    user_agent: str | None,
-    rng: random.Random,
-    now: datetime | None = None,
-) -> Enrolment:
-    """Resume this browser's session, refuse a used label, or enrol and assign a new one."""
-    now = now or utcnow()
-    study = lock_study(session, config.id)
-    current = session.get(Participant, token.participant_id) if token is not None else None
-    if current is not None and (
-        token is None
-        or current.study_id != config.id
-        or not token_matches(settings, current, token)
-    ):
-        current = None
-    label_hash = _hash(settings, config.id, "label", recruitment.label)
-    if label_hash is not None:
-        existing = session.scalars(
-            select(Participant).where(
-                Participant.study_id == config.id, Participant.recruiter_label_hash == label_hash
-            )
-        ).one_or_none()
-        if existing is not None:
-            if existing.status == "completed":
-                raise ConflictError(
-                    "this participant id has already completed the study; thank you",
-                    slug="already-completed",
-                )
-            if existing.status == "excluded":
-                raise ConflictError(
-                    "this participant id has already taken part (the session was ended early)",
-                    slug="already-excluded",
-                )
-            if is_abandoned(existing, config, now):
-                raise session_expired(config)
-            if current is not None and current.id == existing.id:
-                current.last_seen_at = now
-                session.commit()
-                return Enrolment(current, None, True)
-            raise ConflictError(
-                "this participant id is already in progress in another browser; please "
-                "continue there",
-                slug="in-progress-elsewhere",
-            )
-    elif current is not None:
-        if is_abandoned(current, config, now):
-            raise session_expired(config)
-        current.last_seen_at = now
-        session.commit()
-        return Enrolment(current, None, True)
-    elif not config.recruitment.allow_anonymous:
-        raise ForbiddenError(
-            "this study needs a participant id in the link (PROLIFIC_PID or participant)",
-            slug="missing-participant-id",
-        )
-    if not study.recruitment_open:
-        raise ForbiddenError(
-            "this study is not recruiting at the moment; thank you for your interest",
-            slug="recruitment-closed",
-        )
-    timeout = timedelta(minutes=config.abandonment_timeout_minutes)
-    if not study.pilot_mode:
-        refuse_when_full(session, study, config, now=now, timeout=timeout)
-    return _new_participant(
-        session,
-        settings,
-        config,
-        recruitment,
-        pilot=study.pilot_mode,
-        user_agent=user_agent,
-        rng=rng,
-        now=now,
-    )
-
-
-def enrol_preview(
-    session: Session,
-    settings: Settings,
-    config: StudyConfig,
-    *,
-    user_agent: str | None,
-    rng: random.Random,
-) -> Enrolment:
-    """A fresh pilot session for an experimenter's preview, whatever the study's state
-    (a draft, closed recruitment, a reached target): the real flow, left out of the data."""
-    now = utcnow()
-    lock_study(session, config.id)
-    return _new_participant(
-        session,
-        settings,
-        config,
-        Recruitment("preview"),
-        pilot=True,
-        user_agent=user_agent,
-        rng=rng,
-        now=now,
-    )
-
-
-def _new_participant(
-    session: Session,
-    settings: Settings,
-    config: StudyConfig,
-    recruitment: Recruitment,
-    *,
-    pilot: bool,
-    user_agent: str | None,
-    rng: random.Random,
-    now: datetime,
-) -> Enrolment:
-    """Create and assign a participant (the caller holds the study lock); committed."""
-    label_hash = _hash(settings, config.id, "label", recruitment.label)
-    nonce = new_nonce()
-    participant = Participant(
-        id=new_participant_id(),
-        study_id=config.id,
-        status="in_progress",
-        step=Step.consent.value,
-        instruction_page=0,
-        step_entered_at=now,
-        recruiter_label_hash=label_hash,
-        recruiter_source=recruitment.source,
-        recruiter_study_hash=_hash(settings, config.id, "study", recruitment.recruiter_study),
-        recruiter_session_hash=_hash(settings, config.id, "session", recruitment.recruiter_session),
-        browser_nonce_hash=keyed_hash(settings, "nonce", nonce),
-        user_agent=(user_agent or "")[:512] or None,
-        started_at=now,
-        last_seen_at=now,
-        pilot=pilot,
-    )
-    timeout = timedelta(minutes=config.abandonment_timeout_minutes)
-    orders: dict[int, str] = {g.number: g.order for g in config.design()}
-    assign(session, participant, orders=orders, now=now, timeout=timeout, rng=rng)
-    session.commit()
-    return Enrolment(participant, nonce, False)
 
 
 def require_study(participant: Participant, study_id: str) -> None:
@@ -332,7 +126,7 @@ def submit_screening(
     if reasons:
         participant.status = "excluded"
         participant.excluded_at = now
-        participant.exclusion_reason = "screening: " + ", ".join(reasons)
+        participant.exclusion_reason = SCREENING_REASON + ", ".join(reasons)
         _enter(participant, next_at(At(Step.screening), excluded=True), now)
     else:
         advance(participant, now=now)

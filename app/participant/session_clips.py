@@ -1,19 +1,21 @@
 """The clips of a participant's session: which stimulus each clip place shows, which clips the
-participant may read, and the playback records (validated, idempotent, committed before they
+participant may read, what a clip page may still do (plays and starts so far), and the playback
+records (validated, idempotent, committed before they
 are acknowledged)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from app.errors import ConflictError, InvalidResponseError, NotFoundError
 from app.participant.api_models import PlaybackIn
 from app.participant.idempotency import remember, replay, request_digest
 from app.participant.participation import advance, current_at
-from app.storage.models import Participant, Playback, Stimulus, utcnow
+from app.storage.models import Participant, Playback, PlayStart, Stimulus, utcnow
 from app.study.catalog import stimulus_by_name
 from app.study.flow import (
     CLIP_STEPS,
@@ -107,9 +109,59 @@ def complete_playbacks(session: Session, participant: Participant, at: At) -> in
     )
 
 
-def submit_clip(session: Session, participant: Participant) -> None:
-    """Leave a clip step; allowed only after one complete playthrough was recorded."""
-    if complete_playbacks(session, participant, current_at(participant)) == 0:
+@dataclass(frozen=True, slots=True)
+class ClipState:
+    """What a participant has done at a clip place and may still do."""
+
+    starts: int
+    completions: int
+    rewatch_used: bool  # a start after a reload was granted (watch_once_flagged)
+    can_play: bool
+    can_continue: bool
+
+    @property
+    def interrupted(self) -> bool:
+        """Play was pressed but no playthrough completed (a reload or a closed tab)."""
+        return self.starts > 0 and self.completions == 0
+
+
+def clip_state(
+    session: Session, participant: Participant, config: StudyConfig, at: At
+) -> ClipState:
+    """The starts and complete playthroughs at clip place ``at`` and what follows from them."""
+    starts = list(
+        session.scalars(
+            select(PlayStart.after_reload).where(
+                PlayStart.participant_id == participant.id, PlayStart.step == at.key
+            )
+        )
+    )
+    completions = int(
+        session.scalar(
+            select(func.count(Playback.id)).where(
+                Playback.participant_id == participant.id,
+                Playback.step == at.key,
+                Playback.complete.is_(True),
+            )
+        )
+        or 0
+    )
+    rewatch_used = any(starts)
+    if config.replays_allowed:
+        can_play, can_continue = True, completions > 0
+    elif completions > 0:
+        can_play, can_continue = False, True
+    elif not starts or (config.reload_during_play == "watch_once_flagged" and not rewatch_used):
+        can_play, can_continue = True, False
+    else:  # started, interrupted, and no more plays: it counts as seen
+        can_play, can_continue = False, True
+    return ClipState(len(starts), completions, rewatch_used, can_play, can_continue)
+
+
+def submit_clip(session: Session, participant: Participant, config: StudyConfig) -> None:
+    """Leave a clip step: after one complete playthrough, or once an interrupted play counts
+    as seen (no replays; see :mod:`app.participant.play_starts`)."""
+    if not clip_state(session, participant, config, current_at(participant)).can_continue:
         raise ConflictError(
             "please watch the whole animation once before continuing", slug="clip-not-watched"
         )

@@ -94,7 +94,8 @@ class Stimulus(Base):
 
 
 class Participant(Base):
-    """One participant session; recruiter ids are kept only as salted hashes."""
+    """One participant session: recruiter ids as keyed hashes (for de-duplication) and, unless
+    the study file says ``store_recruiter_ids = false``, as given (Prolific needs them)."""
 
     __tablename__ = "participants"
 
@@ -111,6 +112,12 @@ class Participant(Base):
     recruiter_study_hash: Mapped[str | None] = mapped_column(String(64))
     recruiter_session_hash: Mapped[str | None] = mapped_column(String(64))
     browser_nonce_hash: Mapped[str] = mapped_column(String(64))
+    # migration 0005: the link's ids as given, and how often another browser took over
+    prolific_pid: Mapped[str | None] = mapped_column(String(128))
+    prolific_study_id: Mapped[str | None] = mapped_column(String(128))
+    prolific_session_id: Mapped[str | None] = mapped_column(String(128))
+    participant_label: Mapped[str | None] = mapped_column(String(128))
+    browser_switches: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
     user_agent: Mapped[str | None] = mapped_column(String(512))
     exclusion_reason: Mapped[str | None] = mapped_column(Text)
     started_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
@@ -213,6 +220,23 @@ class Playback(Base):
     user_agent: Mapped[str | None] = mapped_column(String(512))
     screen: Mapped[dict[str, Any]] = mapped_column(JSON)
     idempotency_key: Mapped[str] = mapped_column(String(128))
+    received_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+
+class PlayStart(Base):
+    """One press of Play as the server saw it (migration 0005): a reload during a play leaves
+    a start without a playthrough, so partial plays are visible."""
+
+    __tablename__ = "play_starts"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    participant_id: Mapped[str] = mapped_column(
+        ForeignKey("participants.id", ondelete="CASCADE"), index=True
+    )
+    stimulus_id: Mapped[str] = mapped_column(ForeignKey("stimuli.id"))
+    step: Mapped[str] = mapped_column(String(32))
+    after_reload: Mapped[bool] = mapped_column(Boolean)
+    client_started_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
     received_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
 
 

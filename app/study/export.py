@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import json
 from collections.abc import Iterable
-from dataclasses import dataclass
 from datetime import datetime, timedelta
 from pathlib import Path
 from typing import Any, Literal
@@ -24,130 +23,19 @@ from app.storage.models import (
     utcnow,
 )
 from app.study.catalog import get_study
-from app.study.flow import At, clip_places, parse_at
+from app.study.columns import PARTICIPANT_FIXED, RESPONSE_COLUMNS, Column
+from app.study.exits import exit_offer, exit_path
+from app.study.flow import parse_at
+from app.study.playback_summary import (
+    FLAG_COLUMNS,
+    play_summaries,
+    playback_columns,
+    playback_places,
+)
 from app.study.study_file import StudyConfig
 from stimuli.csv_cells import spreadsheet_safe
 
 Format = Literal["csv", "json"]
-
-
-@dataclass(frozen=True, slots=True)
-class Column:
-    name: str
-    type: str
-    allowed: str
-    meaning: str
-
-
-RESPONSE_COLUMNS: tuple[Column, ...] = (
-    Column("study_id", "str", "", "the study's id"),
-    Column(
-        "participant_id", "str", "", "pseudonymous id made by the server (never the recruiter's id)"
-    ),
-    Column(
-        "group",
-        "int",
-        "1, 2 (several pairs: 1 .. number of design groups)",
-        "order group (a cell of the design; see the codebook's design)",
-    ),
-    Column("order", "str", "original_first, optimized_first", "what the group saw first"),
-    Column(
-        "position",
-        "int or empty",
-        "1, 2, empty",
-        "which sequence of its pair the item was asked after; empty for comparison items",
-    ),
-    Column("pair_id", "str", "", "the stimulus pair (motion) the item is about"),
-    Column(
-        "session_position",
-        "int or empty",
-        "1 .. 2 x number of pairs, empty",
-        "the rated clip's position among the session's rated clips (examples not counted); "
-        "empty for comparison items",
-    ),
-    Column(
-        "stimulus_id",
-        "str or empty",
-        "",
-        "the clip rated (pair id and cost function); empty for comparisons",
-    ),
-    Column(
-        "cost_function",
-        "str or empty",
-        "original, optimized, empty",
-        "the weight set whose transition the clip shows",
-    ),
-    Column(
-        "item_id",
-        "str",
-        "",
-        "the questionnaire item, e.g. quality, natural, realistic, noticeable, "
-        "looks_better, more_natural",
-    ),
-    Column("item_kind", "str", "rating, comparison", "per-sequence rating, or direct comparison"),
-    Column(
-        "rating",
-        "int",
-        "0..4",
-        "the answer; comparisons coded optimized relative to original "
-        "(0 = optimized much worse ... 4 = much better), whatever the order shown",
-    ),
-    Column(
-        "rating_raw",
-        "int",
-        "0..4",
-        "as the participant answered it (for comparisons: second relative to first)",
-    ),
-    Column("rt_ms", "int", ">= 0", "time from the item being shown to the answer, milliseconds"),
-    Column("answered_at", "ISO 8601 UTC", "", "when the server committed the answer"),
-)
-
-_PARTICIPANT_FIXED: tuple[Column, ...] = (
-    Column("study_id", "str", "", "the study's id"),
-    Column("participant_id", "str", "", "pseudonymous id made by the server"),
-    Column("group", "int", "1, 2", "order group"),
-    Column("order", "str", "original_first, optimized_first", "what the group saw first"),
-    Column(
-        "status",
-        "str",
-        "completed, in_progress, abandoned, excluded",
-        "state at export time; abandoned = in progress but idle longer than the "
-        "study's abandonment timeout",
-    ),
-    Column("started_at", "ISO 8601 UTC", "", "when the session was created"),
-    Column("completed_at", "ISO 8601 UTC or empty", "", "when the last answer was committed"),
-    Column("exclusion_reason", "str or empty", "", "the screening answers that ended the session"),
-    Column(
-        "recruiter_source",
-        "str",
-        "prolific, label, anonymous, preview",
-        "how the link identified the participant",
-    ),
-    Column(
-        "recruiter_label_hash",
-        "str or empty",
-        "64 hex digits",
-        "HMAC-SHA256 of the recruiter's participant id keyed with the server secret; "
-        "for de-duplication only",
-    ),
-    Column("assignment_reason", "str", "", "the group counts seen when the group was chosen"),
-    Column("user_agent", "str or empty", "", "the browser's user agent (as sent at arrival)"),
-    Column("screen_width", "int or empty", "", "screen width in CSS pixels (last playback record)"),
-    Column(
-        "screen_height", "int or empty", "", "screen height in CSS pixels (last playback record)"
-    ),
-    Column(
-        "device_pixel_ratio",
-        "float or empty",
-        "",
-        "device pixels per CSS pixel (last playback record)",
-    ),
-)
-
-
-def _playback_places(config: StudyConfig) -> list[tuple[str, At]]:
-    """``(column prefix, place)`` per clip place: ``clip_1``, ..., ``pair2_clip_1``, ..."""
-    return [(at.key.replace("-", "_"), at) for at in clip_places(len(config.pair_ids))]
 
 
 def participant_columns(config: StudyConfig) -> tuple[Column, ...]:
@@ -156,26 +44,7 @@ def participant_columns(config: StudyConfig) -> tuple[Column, ...]:
         Column(f"screening_{q.id}", "str or empty", ", ".join(q.options), q.text)
         for q in config.screening
     )
-    playback = tuple(
-        col
-        for name, _ in _playback_places(config)
-        for col in (
-            Column(f"{name}_plays", "int", ">= 0", f"playthroughs recorded at {name}"),
-            Column(
-                f"{name}_frames_drawn",
-                "int or empty",
-                ">= 0",
-                f"frames drawn in the first complete playthrough at {name}",
-            ),
-            Column(
-                f"{name}_frames_dropped",
-                "int or empty",
-                ">= 0",
-                f"frames dropped in the first complete playthrough at {name}",
-            ),
-        )
-    )
-    return _PARTICIPANT_FIXED + screening + playback
+    return PARTICIPANT_FIXED + screening + playback_columns(config) + FLAG_COLUMNS
 
 
 def _cohort(include_pilot: bool) -> ColumnElement[bool]:
@@ -267,11 +136,12 @@ def participant_rows(
         select(ScreeningAnswer).where(ScreeningAnswer.participant_id.in_(ids))
     ):
         screening.setdefault(a.participant_id, {})[a.question_id] = a.answer
-    playbacks: dict[str, list[Playback]] = {}
+    last_screen: dict[str, dict[str, Any]] = {}
     for pb in session.scalars(
         select(Playback).where(Playback.participant_id.in_(ids)).order_by(Playback.id)
     ):
-        playbacks.setdefault(pb.participant_id, []).append(pb)
+        last_screen[pb.participant_id] = pb.screen
+    plays = play_summaries(session, ids)
 
     reasons = {
         a.participant_id: a.reason
@@ -279,8 +149,7 @@ def participant_rows(
     }
     rows = []
     for p in participants:
-        pbs = playbacks.get(p.id, [])
-        last_screen = pbs[-1].screen if pbs else {}
+        screen = last_screen.get(p.id, {})
         row: dict[str, Any] = {
             "study_id": study_id,
             "participant_id": p.id,
@@ -290,22 +159,36 @@ def participant_rows(
             "started_at": _iso(p.started_at),
             "completed_at": _iso(p.completed_at),
             "exclusion_reason": p.exclusion_reason,
+            "exit_path": exit_path(p),
+            "exit_code": offer.code if (offer := exit_offer(config, p)) else None,
             "recruiter_source": p.recruiter_source,
+            "prolific_pid": p.prolific_pid,
+            "prolific_study_id": p.prolific_study_id,
+            "prolific_session_id": p.prolific_session_id,
+            "participant_label": p.participant_label,
             "recruiter_label_hash": p.recruiter_label_hash,
+            "browser_switches": p.browser_switches,
             "assignment_reason": reasons.get(p.id, ""),
             "user_agent": p.user_agent,
-            "screen_width": last_screen.get("width"),
-            "screen_height": last_screen.get("height"),
-            "device_pixel_ratio": last_screen.get("device_pixel_ratio"),
+            "screen_width": screen.get("width"),
+            "screen_height": screen.get("height"),
+            "device_pixel_ratio": screen.get("device_pixel_ratio"),
         }
         for q in config.screening:
             row[f"screening_{q.id}"] = screening.get(p.id, {}).get(q.id)
-        for name, place in _playback_places(config):
-            at_step = [pb for pb in pbs if pb.step == place.key]
-            first = next((pb for pb in at_step if pb.complete), None)
-            row[f"{name}_plays"] = len(at_step)
-            row[f"{name}_frames_drawn"] = first.frames_drawn if first else None
-            row[f"{name}_frames_dropped"] = first.frames_dropped if first else None
+        summary = plays[p.id]
+        for name, place in playback_places(config):
+            at = summary.at(place)
+            row[f"{name}_play_starts"] = at.starts
+            row[f"{name}_plays"] = at.records
+            row[f"{name}_completions"] = at.completions
+            row[f"{name}_partial_plays"] = at.partial
+            row[f"{name}_frames_drawn"] = at.first_drawn
+            row[f"{name}_frames_dropped"] = at.first_dropped
+        row["partial_plays"] = summary.partial_plays
+        row["dropped_fraction"] = summary.dropped_fraction
+        row["flag_partial_plays"] = summary.flag_partial_plays
+        row["flag_dropped_frames"] = summary.flag_dropped_frames
         rows.append(row)
     return rows
 
@@ -384,8 +267,11 @@ def codebook(study: Study, config: StudyConfig) -> dict[str, Any]:
             "CSV files are UTF-8 with a header row; empty cells are missing values.",
             "JSON files hold the same records as lists of objects (null for missing).",
             "Times are ISO 8601 in UTC.",
-            "No recruiter id is exported; recruiter_label_hash cannot be reversed "
-            "without the server secret.",
+            "participants carries the recruiter ids as given in the link (prolific_pid, "
+            "prolific_study_id, prolific_session_id, participant_label; pseudonymous, needed "
+            "to approve, reject and pay) unless the study file sets "
+            "recruitment.store_recruiter_ids = false; responses never does. "
+            "recruiter_label_hash cannot be reversed without the server secret.",
         ],
     }
 

@@ -24,6 +24,7 @@ from app.study.toml_lines import key_lines, line_of
 
 Slug = Annotated[str, Field(pattern=r"^[a-z][a-z0-9_-]{0,63}$")]
 MotionKind = Literal["walk", "run", "dance", "gesture"]
+ExitPath = Literal["completed", "screened_out", "withdrawn"]
 MAX_PAIRS = 8
 BUILTIN_WEIGHTS = ("original", "optimized")
 WEIGHT_SUFFIXES = (".json", ".toml")
@@ -205,28 +206,43 @@ class Item(_Strict):
 
 
 class Completion(_Strict):
-    """What a participant gets at the end: a code or a redirect; a screened-out participant
-    (excluded at screening) may get their own code or redirect (Prolific's "screened out")."""
+    """What a participant gets at each way out: a code to paste into the recruitment site or a
+    redirect to it (Prolific has one code per path: completed, screened out, returned)."""
 
     code: str | None = Field(default=None, min_length=1, max_length=64)
     redirect_url: HttpUrl | None = None
     screened_out_code: str | None = Field(default=None, min_length=1, max_length=64)
     screened_out_redirect_url: HttpUrl | None = None
+    withdrawn_code: str | None = Field(default=None, min_length=1, max_length=64)
+    withdrawn_redirect_url: HttpUrl | None = None
 
     @model_validator(mode="after")
     def _one_of(self) -> Self:
         if (self.code is None) == (self.redirect_url is None):
             raise ValueError("give exactly one of completion.code or completion.redirect_url")
-        if self.screened_out_code is not None and self.screened_out_redirect_url is not None:
-            raise ValueError(
-                "give at most one of completion.screened_out_code or "
-                "completion.screened_out_redirect_url"
-            )
+        paths: tuple[ExitPath, ...] = ("screened_out", "withdrawn")
+        for path in paths:
+            code, url = self.exit(path)
+            if code is not None and url is not None:
+                raise ValueError(
+                    f"give at most one of completion.{path}_code or completion.{path}_redirect_url"
+                )
         return self
+
+    def exit(self, path: ExitPath) -> tuple[str | None, HttpUrl | None]:
+        """The code and redirect of a way out (``completed``, ``screened_out``, ``withdrawn``)."""
+        if path == "screened_out":
+            return self.screened_out_code, self.screened_out_redirect_url
+        if path == "withdrawn":
+            return self.withdrawn_code, self.withdrawn_redirect_url
+        return self.code, self.redirect_url
 
 
 class Recruitment(_Strict):
     allow_anonymous: bool = True
+    # keep PROLIFIC_PID / STUDY_ID / SESSION_ID / participant as given (Prolific needs them to
+    # approve, reject and pay); false: only their keyed hashes (de-duplication still works)
+    store_recruiter_ids: bool = True
 
 
 class StudyConfig(_Strict):
@@ -236,6 +252,9 @@ class StudyConfig(_Strict):
     title: str = Field(min_length=1, max_length=200)  # studies.title is VARCHAR(200)
     contact: str = Field(min_length=1)
     replays_allowed: bool = False
+    # without replays, a page reloaded during a play: the clip counts as seen, or it may be
+    # watched to the end once more (that play is flagged in the export)
+    reload_during_play: Literal["counts_as_seen", "watch_once_flagged"] = "counts_as_seen"
     abandonment_timeout_minutes: float = Field(default=30.0, gt=0.0, le=7 * 24 * 60.0)
     completion: Completion
     recruitment: Recruitment = Recruitment()

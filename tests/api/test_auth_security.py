@@ -25,11 +25,15 @@ from app.storage.models import Experimenter, ExperimenterSession, LoginThrottle,
 PUBLIC = {
     ("GET", "/"),
     ("GET", "/s/{study_id}/start"),
+    ("POST", "/s/{study_id}/start"),
+    ("GET", "/s/{study_id}/withdraw"),
+    ("POST", "/s/{study_id}/withdraw"),
     ("GET", "/s/{study_id}/{step_name}"),
     ("POST", "/s/{study_id}/{step_name}"),
     ("GET", "/api/clips/{clip_id}"),
     ("POST", "/api/responses"),
     ("POST", "/api/playback"),
+    ("POST", "/api/playback/start"),
     ("GET", "/dashboard/login"),
     ("POST", "/dashboard/login"),
     # a one-time password-setup link (invitation, reset): the token in the path is the key
@@ -106,13 +110,13 @@ def test_every_experimenter_route_refuses_a_participant_token(
     client: TestClient, bot: Callable[[], object]
 ) -> None:
     participant = bot()
-    participant.start(participant="alice-1")  # type: ignore[attr-defined]
+    participant.enrol(participant="alice-1")  # type: ignore[attr-defined]
     token = participant.token  # type: ignore[attr-defined]
     assert token
     for method, path in experimenter_routes(client):
         by_header = client.request(method, path, headers={"x-participant-token": token})
         assert by_header.status_code == 403, (method, path, by_header.status_code)
-        client.cookies.set("ts_participant", token)
+        client.cookies.set("ts_participant_demo", token)  # the demo study's token cookie
         by_cookie = client.request(method, path)
         client.cookies.clear()
         assert by_cookie.status_code == 403, (method, path, by_cookie.status_code)

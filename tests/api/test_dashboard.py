@@ -99,20 +99,22 @@ def test_enrolment_counts_follow_the_participants(
     assert "/static/js/dashboard.js" in page.text
 
 
-def test_participants_are_shown_by_pseudonymous_id_only(
+def test_participants_are_shown_by_pseudonymous_id_and_recruiter_id(
     exp: Session, bot: Callable[[], Bot]
 ) -> None:
+    """The recruiter id is shown as given (Prolific needs it to approve and pay; a study
+    file may keep only its hash, tests/api/test_dashboard_participants.py), never the token."""
     b = _complete(bot, "RECRUITER-LABEL-42")
     listing = exp.get("/dashboard/studies/demo/participants")
     assert listing.status_code == 200
-    assert "RECRUITER-LABEL-42" not in listing.text
+    assert '<td class="recruiter-id">RECRUITER-LABEL-42' in listing.text
     ids = {r["id"] for r in _participants(exp)}
     assert len(ids) == 1
     (pid,) = ids
     assert pid.startswith("p_")
     detail = exp.get(f"/dashboard/studies/demo/participants/{pid}")
     assert detail.status_code == 200
-    assert "RECRUITER-LABEL-42" not in detail.text
+    assert "RECRUITER-LABEL-42" in detail.text
     assert "looks_better" in detail.text  # the answers
     assert "Playback record" in detail.text
     assert b.token not in detail.text
@@ -159,6 +161,7 @@ def test_closed_recruitment_refuses_new_participants_but_lets_others_continue(
 ) -> None:
     early = bot()
     early.start(participant="early")
+    early.post_form("consent", {"agree": "yes"})  # enrolled
     assert exp.post("/dashboard/studies/demo/recruitment", {"state": "closed"}).status_code == 303
     before = counts()
     late = bot()
@@ -169,7 +172,7 @@ def test_closed_recruitment_refuses_new_participants_but_lets_others_continue(
     assert early.start(participant="early").status_code == 303  # resumes
     early.advance_to("done")
     assert exp.post("/dashboard/studies/demo/recruitment", {"state": "open"}).status_code == 303
-    assert bot().start(participant="late").status_code == 303
+    assert bot().start(participant="late").status_code == 200  # the consent page again
 
 
 def test_exclude_marks_the_participant_and_is_logged(
@@ -178,9 +181,12 @@ def test_exclude_marks_the_participant_and_is_logged(
     _complete(bot, "to-exclude")
     (pid,) = [r["id"] for r in _participants(exp)]
     url = f"/dashboard/studies/demo/participants/{pid}/exclude"
-    assert exp.post(url, {"reason": ""}).status_code == 422
-    assert exp.post(url, {"reason": "answered in 3 seconds"}).status_code == 303
-    assert exp.post(url, {"reason": "again"}).status_code == 409
+    assert exp.post(url, {"reason": "", "confirm": "yes"}).status_code == 422
+    unconfirmed = exp.post(url, {"reason": "answered in 3 seconds"})
+    assert unconfirmed.status_code == 422
+    assert "tick the box to confirm" in unconfirmed.text
+    assert exp.post(url, {"reason": "answered in 3 seconds", "confirm": "yes"}).status_code == 303
+    assert exp.post(url, {"reason": "again", "confirm": "yes"}).status_code == 409
     zipped = _zip(exp)
     (row,) = list(csv.DictReader(io.StringIO(zipped["participants.csv"])))
     assert row["status"] == "excluded"
@@ -201,7 +207,9 @@ def test_excluding_mid_study_ends_the_session_and_its_answers_leave_the_response
         pid = db.scalars(select(Participant.id).where(Participant.status == "in_progress")).one()
     engine.dispose()
     url = f"/dashboard/studies/demo/participants/{pid}/exclude"
-    assert exp.post(url, {"reason": "watched with the sound off"}).status_code == 303
+    assert (
+        exp.post(url, {"reason": "watched with the sound off", "confirm": "yes"}).status_code == 303
+    )
     # the participant's next request lands on the end page; finishing is no longer possible
     assert b.current_step() == "excluded"
     page = b.get("/s/demo/questionnaire_2")

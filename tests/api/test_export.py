@@ -1,4 +1,4 @@
-"""``transition-study export``: SPEC §6 tables exactly, the codebook, no recruiter ids."""
+"""``transition-study export``: the SPEC §6 tables, the codebook, recruiter ids in participants."""
 
 from __future__ import annotations
 
@@ -85,9 +85,15 @@ def test_participants_table_and_codebook(exported: Callable[[str], Path]) -> Non
     responses = json.loads((out / "responses.json").read_text(encoding="utf-8"))
     assert len(responses) == 24
     assert sorted(p["status"] for p in participants) == ["completed"] * 2 + ["in_progress"]
-    everything = json.dumps(participants) + json.dumps(responses)
+    # the recruiter ids are in participants as given (Prolific needs them), never in responses
+    answers = json.dumps(responses)
     for raw in ("PROLIFIC-SECRET", "halfway-label", '"st"', '"se"'):
-        assert raw not in everything
+        assert raw not in answers
+    by_pid = {p["prolific_pid"]: p for p in participants}
+    assert set(by_pid) == {"PROLIFIC-SECRET-0", "PROLIFIC-SECRET-1", None}
+    assert by_pid["PROLIFIC-SECRET-0"]["prolific_study_id"] == "st"
+    assert by_pid["PROLIFIC-SECRET-0"]["prolific_session_id"] == "se"
+    assert by_pid[None]["participant_label"] == "halfway-label"
     done = next(p for p in participants if p["status"] == "completed")
     assert len(done["recruiter_label_hash"]) == 64
     assert done["clip_1_frames_drawn"] == 6
@@ -101,6 +107,21 @@ def test_participants_table_and_codebook(exported: Callable[[str], Path]) -> Non
     md = (out / "codebook.md").read_text(encoding="utf-8")
     assert "| `rating_raw` |" in md
     assert "`recruiter_label_hash`" in md
+    for column in (  # the new columns are documented in the codebook
+        "prolific_pid",
+        "prolific_study_id",
+        "prolific_session_id",
+        "participant_label",
+        "browser_switches",
+        "exit_path",
+        "exit_code",
+        "clip_1_play_starts",
+        "clip_1_completions",
+        "clip_1_partial_plays",
+        "flag_partial_plays",
+        "flag_dropped_frames",
+    ):
+        assert f"| `{column}` |" in md, column
 
 
 def test_export_of_an_unknown_study_fails_clearly(
@@ -128,6 +149,7 @@ def test_csv_cells_that_a_spreadsheet_would_run_are_defused(
         client.headers["user-agent"] = '=HYPERLINK("http://example.org","x")'
         b = make_bot(client)
         b.start(participant="formula")
+        b.post_form("consent", {"agree": "yes"})  # the consent enrols
     monkeypatch.setenv("TS_DATABASE_URL", seeded.database_url)
     monkeypatch.setenv("TS_DATA_DIR", str(seeded.data_dir))
     monkeypatch.setenv("TS_SECRET_KEY", seeded.secret_key.get_secret_value())

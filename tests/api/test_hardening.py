@@ -160,8 +160,9 @@ def test_every_kind_of_response_carries_the_security_headers(
     with TestClient(app, raise_server_exceptions=False, follow_redirects=False) as http:
         responses = {
             "index": http.get("/"),
-            "participant page": http.get("/s/demo/start?participant=h1"),
-            "consent page": http.get("/s/demo/consent"),
+            "consent page": http.get("/s/demo/start?participant=h1"),  # enrols nobody yet
+            "enrolment": http.post("/s/demo/start?participant=h1", data={"agree": "yes"}),
+            "participant page": http.get("/s/demo/screening"),
             "404 page": http.get("/no/such/page"),
             "api error": http.get("/api/clips/nothing"),
             "static": http.get("/static/js/study.js"),
@@ -176,6 +177,8 @@ def test_every_kind_of_response_carries_the_security_headers(
         assert "strict-transport-security" not in resp.headers  # not production
     assert responses["500"].status_code == 500
     assert responses["consent page"].status_code == 200
+    assert responses["enrolment"].status_code == 303
+    assert responses["participant page"].status_code == 200
     # the CSP forbids javascript: URLs, so the error page's "Go back" is a script file
     assert "javascript:" not in responses["404 page"].text
     assert '<script src="/static/js/back.js">' in responses["404 page"].text
@@ -194,7 +197,7 @@ def production(seeded: Settings) -> Settings:
 def test_production_sends_secure_cookies_and_hsts(production: Settings) -> None:
     app = create_app(production)
     with TestClient(app, base_url="https://testserver", follow_redirects=False) as http:
-        start = http.get("/s/demo/start?participant=prod")
+        start = http.post("/s/demo/start?participant=prod", data={"agree": "yes"})
         assert "secure" in start.headers["set-cookie"].lower()
         assert start.headers["strict-transport-security"].startswith("max-age=31536000")
         login = login_form(http, "alice", PASSWORD)

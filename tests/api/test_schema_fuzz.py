@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 
 from app.experimenter.auth import SESSION_COOKIE
 from app.main import create_app
-from app.security import TOKEN_COOKIE
+from app.security import token_cookie
 from app.settings import Settings
 from app.storage.db import make_engine, make_sessionmaker
 from app.storage.migrate import upgrade_database
@@ -75,8 +75,9 @@ def target(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Target]:
         assert csrf
         session_token = http.cookies[SESSION_COOKIE]
     with TestClient(app, follow_redirects=False) as http:
-        assert http.get("/s/demo/start?participant=fuzz").status_code == 303
-        participant_token = http.cookies[TOKEN_COOKIE]
+        enrolled = http.post("/s/demo/start?participant=fuzz", data={"agree": "yes"})
+        assert enrolled.status_code == 303
+        participant_token = http.cookies[token_cookie("demo")]
     schema = schemathesis.openapi.from_asgi("/openapi.json", app)
     yield Target(
         app=app,
@@ -88,7 +89,7 @@ def target(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Target]:
         },
         cookies={
             "anonymous": {},
-            "participant": {TOKEN_COOKIE: participant_token},
+            "participant": {token_cookie("demo"): participant_token},
             "experimenter": {SESSION_COOKIE: session_token},
         },
     )

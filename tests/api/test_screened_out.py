@@ -65,10 +65,13 @@ def test_screened_out_redirect_is_offered(seeded: Settings, bot: Callable[[], Bo
     assert 'http-equiv="refresh"' in text
 
 
-def test_without_a_screened_out_code_none_is_shown(bot: Callable[[], Bot]) -> None:
-    text = _screen_out(bot, "demo")
+def test_without_a_screened_out_code_none_is_shown(
+    seeded: Settings, bot: Callable[[], Bot]
+) -> None:
+    _seed(seeded, "plain", {"code": "DONE-1"})  # (the demo study has a screened-out code)
+    text = _screen_out(bot, "plain")
     assert "screened-out-code" not in text
-    assert "TS-DEMO-2003" not in text
+    assert "DONE-1" not in text
 
 
 def test_both_screened_out_code_and_redirect_are_refused() -> None:

@@ -67,7 +67,7 @@ def _launch_and_complete(
     frames = {c.id: c.n_frames for c in clips}
     b = bot()
     b.study_id = study_id
-    assert b.start(participant="own-motion").status_code == 303
+    assert b.enrol(participant="own-motion").status_code == 303
     for _ in range(30):
         step = b.current_step()
         if step == "done":

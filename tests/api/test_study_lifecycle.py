@@ -14,7 +14,7 @@ from fastapi.testclient import TestClient
 from sqlalchemy import select
 
 from app.experimenter import study_forms
-from app.security import TOKEN_COOKIE
+from app.security import token_cookie
 from app.settings import Settings
 from app.storage.db import make_engine, make_sessionmaker
 from app.storage.models import AuditEntry, Participant, Stimulus, Study
@@ -120,8 +120,8 @@ def test_form_draft_preview_edit_launch(
     assert resp.status_code == 303
     assert resp.headers["location"] == "/s/pilot-one/consent"
     preview = _bot(client, "pilot-one", bot_class)
-    preview.token = resp.cookies[TOKEN_COOKIE]
-    exp.http.cookies.delete(TOKEN_COOKIE)
+    preview.token = resp.cookies[token_cookie("pilot-one")]
+    exp.http.cookies.delete(token_cookie("pilot-one"))
     preview.advance_to("done")
     numbers = exp.get("/api/experimenter/studies/pilot-one/enrolment").json()
     assert (numbers["pilot_sessions"], numbers["total"], numbers["state"]) == (1, 0, "draft")
@@ -156,7 +156,7 @@ def test_form_draft_preview_edit_launch(
     study = _study(seeded, "pilot-one")
     assert (study.state, study.recruitment_open) == ("launched", True)
     real = _bot(client, "pilot-one", bot_class)
-    assert real.start(participant="first").status_code == 303
+    assert real.enrol(participant="first").status_code == 303
     assert exp.post("/dashboard/studies/pilot-one/launch").status_code == 409
     refused = exp.post("/dashboard/studies/pilot-one/edit", data=_form(title="Again"))
     assert refused.status_code == 409
@@ -212,7 +212,7 @@ def test_form_errors_name_the_field_and_change_nothing(
 
 def _complete(http: TestClient, bot_class: type, label: str) -> Bot:
     b = _bot(http, "demo", bot_class)
-    assert b.start(participant=label).status_code == 303
+    assert b.enrol(participant=label).status_code == 303
     b.advance_to("done")
     return b
 
@@ -223,7 +223,7 @@ def test_target_n_closes_recruitment_with_the_groups_balanced(
     assert exp.post("/dashboard/studies/demo/target", data={"target_n": "4"}).status_code == 303
     first = [_bot(client, "demo", bot_class) for _ in range(2)]
     for k, b in enumerate(first):
-        assert b.start(participant=f"a{k}").status_code == 303
+        assert b.enrol(participant=f"a{k}").status_code == 303
     # two completions in one group would not meet the target: every group needs 2
     for k in range(2):
         _complete(client, bot_class, f"b{k}")
@@ -256,7 +256,7 @@ def test_target_n_closes_recruitment_with_the_groups_balanced(
     assert exp.post("/dashboard/studies/demo/recruitment", data={"state": "open"}).status_code == (
         303
     )
-    assert _bot(client, "demo", bot_class).start(participant="more").status_code == 303
+    assert _bot(client, "demo", bot_class).enrol(participant="more").status_code == 303
 
 
 def test_a_target_already_met_closes_at_once_and_pilots_never_count(

@@ -78,7 +78,7 @@ def test_three_pairs_sixty_participants(
         for k in range(N_PARTICIPANTS):
             bot = PlantedBot(client, study_id="three")
             bot.rng = random.Random(k)
-            assert bot.start(participant=f"P{k:03d}").status_code == 303
+            assert bot.enrol(participant=f"P{k:03d}").status_code == 303
             token = read_token(settings, bot.token or "")
             assert token is not None
             with sessions() as session:

@@ -181,7 +181,8 @@ def study(request: pytest.FixtureRequest, tmp_path: Path) -> Settings:
 
     Clips have ``FLOW_CLIP_FRAMES`` frames (1 s); a test chooses another length with
     ``@pytest.mark.parametrize("study", [n_frames], indirect=True)``, or passes
-    ``{"frames": n_frames, "replays_allowed": True}`` to allow replays as well.
+    ``{"frames": n_frames, "replays_allowed": True}`` to allow replays as well (and
+    ``"reload_during_play": "watch_once_flagged"`` for that option).
     """
     param = getattr(request, "param", FLOW_CLIP_FRAMES)
     options = param if isinstance(param, dict) else {"frames": param}
@@ -200,7 +201,10 @@ def study(request: pytest.FixtureRequest, tmp_path: Path) -> Settings:
                 session,
                 settings,
                 load_study(settings.study_file).model_copy(
-                    update={"replays_allowed": bool(options.get("replays_allowed", False))}
+                    update={
+                        "replays_allowed": bool(options.get("replays_allowed", False)),
+                        "reload_during_play": options.get("reload_during_play", "counts_as_seen"),
+                    }
                 ),
                 source_path=settings.study_file,
                 builder=lambda config, ids: walking_stimulus_set(config, ids, n_frames),

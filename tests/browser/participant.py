@@ -48,8 +48,10 @@ class BrowserParticipant:
 
     @property
     def step(self) -> str:
-        """The step in the address bar (``/s/demo/<step>``)."""
-        return self.page.url.split("?", 1)[0].rstrip("/").rsplit("/", 1)[-1]
+        """The step in the address bar (``/s/demo/<step>``; the arrival page ``/s/demo/start``
+        is the consent page of someone not enrolled yet)."""
+        step = self.page.url.split("?", 1)[0].rstrip("/").rsplit("/", 1)[-1]
+        return "consent" if step == "start" else step
 
     def start(self, label: str | None = None) -> None:
         query = f"?participant={label}" if label else ""

@@ -8,7 +8,7 @@ from collections.abc import Callable
 from typing import Any
 
 import pytest
-from playwright.sync_api import Browser
+from playwright.sync_api import Browser, expect
 
 from app.settings import Settings
 
@@ -25,11 +25,11 @@ def test_no_csp_violation_no_framing_and_a_working_back_link(
     page.on(
         "console", lambda m: violations.append(m.text) if "Content Security" in m.text else None
     )
-    page.goto(f"{server.url}/s/demo/start?participant=csp")
-    assert page.url.endswith("/s/demo/consent")
+    page.goto(f"{server.url}/s/demo/start?participant=csp")  # the consent page (not enrolled)
+    expect(page.locator("#agree")).to_be_visible()
     page.goto(f"{server.url}/no/such/page")
     page.get_by_role("link", name="Go back").click()
-    page.wait_for_url(f"{server.url}/s/demo/consent")
+    page.wait_for_url(f"{server.url}/s/demo/start?participant=csp")
     assert violations == []
     # another page framing the login form (needs no cookie): the browser refuses to show it
     page.set_content(f'<iframe id="f" src="{server.url}/dashboard/login"></iframe>')

@@ -124,13 +124,7 @@ def test_whole_study_in_both_order_groups_and_the_export(
         assert r["answered_at"].endswith(("Z", "+00:00"))
 
 
-def test_reload_mid_clip_gives_no_credit_and_the_clip_plays_again(
-    browser: Browser, study: Settings, live_server: StartServer
-) -> None:
-    server = live_server(study)
-    bot = new_participant(browser, server)
-    bot.start()
-    bot.run_to("clip_1")
+def _reload_mid_play(bot: BrowserParticipant) -> None:
     page = bot.page
     page.locator("#play-button").click()
     expect(page.locator("#player")).to_have_attribute("data-state", "playing")
@@ -138,14 +132,52 @@ def test_reload_mid_clip_gives_no_credit_and_the_clip_plays_again(
     assert page.evaluate("document.getElementById('player').dataset.state") == "playing"
     page.reload()
     assert bot.step == "clip_1"
-    expect(page.locator("#play-button")).to_be_enabled()
-    expect(page.locator("#continue-button")).to_be_disabled()
+
+
+def test_reload_mid_clip_counts_as_a_play_and_the_clip_shows_as_seen(
+    browser: Browser, study: Settings, live_server: StartServer, tmp_path: Path
+) -> None:
+    server = live_server(study)
+    bot = new_participant(browser, server)
+    bot.start()
+    bot.run_to("clip_1")
+    _reload_mid_play(bot)
+    page = bot.page
+    expect(page.locator("#continue-button")).to_be_enabled()
+    expect(page.locator("#play-button")).to_be_disabled()
+    expect(page.locator("#player-status")).to_contain_text("counts as seen")
     (row,) = participant_rows(study)
     assert [p[0] for p in row["playbacks"]] == ["example_walk", "example_bad"]
+    with page.expect_navigation(url=f"**/s/{STUDY}/questionnaire_1"):
+        page.locator("#continue-button").click()
+    (exported,) = export_csv(study, tmp_path / "export")["participants"]
+    assert exported["clip_1_play_starts"] == "1"
+    assert exported["clip_1_completions"] == "0"
+    assert exported["clip_1_partial_plays"] == "1"
+    assert exported["flag_partial_plays"] == "True"
+    assert exported["example_walk_play_starts"] == exported["example_walk_completions"] == "1"
+
+
+@pytest.mark.parametrize(
+    "study", [{"reload_during_play": "watch_once_flagged"}], indirect=True, ids=["watch-once"]
+)
+def test_reload_mid_clip_may_watch_once_more_flagged(
+    browser: Browser, study: Settings, live_server: StartServer, tmp_path: Path
+) -> None:
+    server = live_server(study)
+    bot = new_participant(browser, server)
+    bot.start()
+    bot.run_to("clip_1")
+    _reload_mid_play(bot)
+    page = bot.page
+    expect(page.locator("#play-button")).to_be_enabled()
+    expect(page.locator("#continue-button")).to_be_disabled()
+    expect(page.locator("#player-status")).to_contain_text("once more")
     bot.watch()
     assert bot.step == "questionnaire_1"
-    (row,) = participant_rows(study)
-    assert [p[0] for p in row["playbacks"]].count("clip_1") == 1
+    (exported,) = export_csv(study, tmp_path / "export")["participants"]
+    assert (exported["clip_1_play_starts"], exported["clip_1_completions"]) == ("2", "1")
+    assert exported["flag_partial_plays"] == "True"
 
 
 @short_clips
@@ -217,13 +249,10 @@ def test_two_tabs_answering_the_same_page_keep_the_first_answers(
     stale.goto(f"{server.url}/s/{STUDY}/clip_2")
     bot.watch()
     assert bot.step == "questionnaire_2"
-    stale.locator("#play-button").click()
-    expect(stale.locator("#player")).to_have_attribute("data-state", "finished")
-    expect(stale.locator("#player-status")).not_to_have_text("Saving…", timeout=15_000)
+    with stale.expect_navigation(url=f"**/s/{STUDY}/questionnaire_2"):
+        stale.locator("#play-button").click()  # the play start gets 409: the page reloads
     (row,) = participant_rows(study)
     assert [p[0] for p in row["playbacks"]].count("clip_2") == 1
-    stale.reload()
-    assert stale.url.endswith("/questionnaire_2")
 
 
 @short_clips
@@ -285,8 +314,9 @@ def test_server_killed_mid_study_loses_nothing_acknowledged(
     server.start()  # same database, same port
     page.wait_for_url(f"**/s/{STUDY}/clip_2", timeout=30_000)
     # the clip's playback record survives a kill too: sent while the server is down
-    page.locator("#play-button").click()
-    server.kill()
+    with page.expect_response("**/api/playback/start"):  # stored before the clip plays
+        page.locator("#play-button").click()
+    server.kill()  # while the 10 frames play: the playback record meets a dead server
     expect(page.locator("#player")).to_have_attribute("data-state", "finished")
     page.wait_for_timeout(500)
     server.start()
@@ -343,6 +373,7 @@ def test_replays_when_the_study_allows_them(
     assert all(p[2] + p[3] == 10 and p[4] for p in clip_1)
     (exported,) = export_csv(study, tmp_path / "export")["participants"]
     assert exported["clip_1_plays"] == "3"
+    assert exported["clip_1_play_starts"] == "3"  # the button twice and the Space key once
 
 
 @short_clips

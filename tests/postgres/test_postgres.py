@@ -68,7 +68,9 @@ def test_full_run_and_bad_input(
         assert first.json() == again.json()
         b.advance_to("done")
         assert "TS-DEMO-2003" in b.get("/s/demo/done").text
-        assert make_bot(client).start(PROLIFIC_PID="pg-1").status_code == 409
+        returner = make_bot(client)  # another browser: the completion page again
+        assert returner.start(PROLIFIC_PID="pg-1").headers["location"] == "/s/demo/done"
+        assert "TS-DEMO-2003" in returner.get("/s/demo/done").text
     counts = count_rows(pg_settings)
     assert counts["responses"] == 10
     assert counts["participants"] == 1

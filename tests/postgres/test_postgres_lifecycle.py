@@ -31,7 +31,7 @@ def test_simultaneous_last_completions_close_recruitment(
     with app_client(pg_settings) as one, app_client(pg_settings) as two:
         bots = [make_bot(one), make_bot(two)]
         for k, b in enumerate(bots):
-            assert b.start(participant=f"last-{k}").status_code == 303
+            assert b.enrol(participant=f"last-{k}").status_code == 303
             b.advance_to("comparison")
         start = threading.Barrier(2)
         codes: list[int] = []

@@ -80,6 +80,7 @@
     var pb = data.playback;
     setText("dropped", pb.frames_dropped + " of " + (pb.frames_drawn + pb.frames_dropped));
     setText("drop-participants", pb.participants_with_drops.length);
+    setText("flagged-participants", pb.participants_flagged.length);
     setText("pilot-count", data.pilot_sessions);
     setText("recruitment-state", data.recruitment_open ? "open" : "closed");
     setText("study-state", data.state);

@@ -18,6 +18,12 @@
     return new Promise((resolve) => setTimeout(resolve, ms));
   }
 
+  // The session this page was made for (the server refuses a stale tab's requests with 409).
+  function sessionHeaders() {
+    const id = document.body && document.body.dataset.participantId;
+    return id ? { "X-Participant-Id": id } : {};
+  }
+
   // How long to wait before retrying: the server's Retry-After (503 when it is busy; seconds,
   // with a little jitter so many pages do not come back at once), else the backoff delay.
   function retryDelay(res, backoffMs) {
@@ -39,11 +45,11 @@
         res = await fetch(url, {
           method: "POST",
           credentials: "same-origin",
-          headers: {
+          headers: Object.assign({
             "Content-Type": "application/json",
             "Accept": "application/json",
             "Idempotency-Key": key,
-          },
+          }, sessionHeaders()),
           body: JSON.stringify(body),
         });
       } catch (err) {
@@ -61,6 +67,11 @@
       await sleep(retryDelay(res, delay));
       delay = Math.min(delay * 2, 4000);
     }
+  }
+
+  // A 409 for a tab whose session was replaced by another study link in this browser.
+  function isStale(result) {
+    return result.status === 409 && result.data && result.data.type === "/problems/stale-tab";
   }
 
   function setStatus(el, text, isError) {
@@ -98,6 +109,8 @@
       const result = await postJson(form.dataset.api, { step: form.dataset.step, answers: answers }, key);
       if (result.ok) {
         window.location.assign(result.data.next_url);
+      } else if (isStale(result)) {
+        setStatus(status, result.data.detail, true);  // another session took over this browser
       } else if (result.status === 409) {
         window.location.reload();  // already answered elsewhere: the server shows the current step
       } else {
@@ -141,7 +154,7 @@
     for (let attempt = 1; attempt <= 8; attempt += 1) {
       let res = null;
       try {
-        res = await fetch(url, { credentials: "same-origin", headers: { "Accept": "application/json" } });
+        res = await fetch(url, { credentials: "same-origin", headers: Object.assign({ "Accept": "application/json" }, sessionHeaders()) });
         if (res.ok) return await res.json();
         if (res.status < 500) return null;
       } catch (err) { res = null; /* retry */ }
@@ -157,12 +170,14 @@
     const status = document.getElementById("player-status");
     const replays = canvas.dataset.replays === "true";
     const watched = canvas.dataset.watched === "true";
-    if (watched) {
-      continueButton.disabled = false;
-      if (!replays) {
-        setStatus(status, "You have watched this animation. Please continue.", false);
-        return;
-      }
+    const canPlay = canvas.dataset.canPlay !== "false";
+    const interrupted = canvas.dataset.interrupted === "true";
+    if (watched) continueButton.disabled = false;
+    if (!canPlay) {
+      setStatus(status, interrupted
+        ? "This animation was started before the page was reloaded, so it counts as seen. Please continue."
+        : "You have watched this animation. Please continue.", false);
+      return;
     }
     // Preload every clip of the session before this one starts: the responses are cacheable,
     // so later clip pages read them from the browser's HTTP cache.
@@ -177,12 +192,31 @@
     }
     const player = window.TSPlayer.load(canvas, clip);
     playButton.disabled = false;
-    setStatus(status, "Press “Play the animation” when you are ready.", false);
-    playButton.addEventListener("click", () => {
+    setStatus(status, interrupted && !replays
+      ? "The animation was interrupted by a reload. You can watch it once more, from the start."
+      : "Press “Play the animation” when you are ready.", false);
+    playButton.addEventListener("click", async () => {
       playButton.disabled = true;
+      bringIntoView(canvas, playButton.closest(".controls"));  // at once, before the server answers
+      // the server records every start before the clip plays: a reload mid-play counts
+      const started = await postJson("/api/playback/start",
+        { clip_id: clip.clip_id, started_at: new Date().toISOString() }, newKey());
+      if (!started.ok) {
+        if (isStale(started)) { setStatus(status, started.data.detail, true); return; }
+        if (started.status === 409) { window.location.reload(); return; }
+        setStatus(status, started.data.detail || "The animation could not be started. Please try again.", true);
+        playButton.disabled = false;
+        return;
+      }
       setStatus(status, "Playing…", false);
-      bringIntoView(canvas, playButton.closest(".controls"));
+      buttonStart = true;
       player.play();
+    });
+    // a playthrough started another way (the player's Space key, with replays): record it too
+    let buttonStart = false;
+    canvas.addEventListener("clip-started", (event) => {
+      if (buttonStart) { buttonStart = false; return; }
+      postJson("/api/playback/start", { clip_id: event.detail.clip_id, started_at: event.detail.started_at }, newKey());
     });
     canvas.addEventListener("clip-ended", async (event) => {
       const d = event.detail;

@@ -9,7 +9,9 @@ from pathlib import Path
 import pytest
 
 from app.cli import build_parser
-from app.study.export import _PARTICIPANT_FIXED, RESPONSE_COLUMNS
+from app.study.columns import PARTICIPANT_FIXED as _PARTICIPANT_FIXED
+from app.study.columns import RESPONSE_COLUMNS
+from app.study.playback_summary import FLAG_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[3]
 DOC = ROOT / "docs" / "exported-data.md"
@@ -25,7 +27,7 @@ def test_the_docs_page_lists_exactly_the_exported_columns() -> None:
     assert _rows("responses") == [c.name for c in RESPONSE_COLUMNS]
     assert _rows("participants") == [c.name for c in _PARTICIPANT_FIXED]
     text = DOC.read_text(encoding="utf-8")
-    for c in (*RESPONSE_COLUMNS, *_PARTICIPANT_FIXED):
+    for c in (*RESPONSE_COLUMNS, *_PARTICIPANT_FIXED, *FLAG_COLUMNS):
         assert f"| `{c.name}` | {c.type} | {c.allowed} | {c.meaning} |" in text, c.name
 
 

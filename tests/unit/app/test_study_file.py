@@ -44,6 +44,15 @@ def test_demo_is_the_paper_protocol() -> None:
             "exclude_if of screening question 'adult'",
         ),
         (lambda d: d["completion"].update(redirect_url="https://example.org/x"), "exactly one of"),
+        (
+            lambda d: d["completion"].update(screened_out_redirect_url="https://example.org/s"),
+            "at most one of completion.screened_out_code",
+        ),
+        (
+            lambda d: d["completion"].update(withdrawn_redirect_url="https://example.org/w"),
+            "at most one of completion.withdrawn_code",
+        ),
+        (lambda d: d["completion"].update(withdrawn_code=""), "completion.withdrawn_code"),
         (lambda d: d["items"][0].update(anchors=["a", "b"]), "items.0.anchors"),
         (lambda d: d["items"][0].update(kind="scale"), "items.0.kind"),
         (lambda d: d.pop("contact"), "contact: Field required"),
