@@ -232,10 +232,12 @@ class Bot:
         rating_values = dict(
             ratings or {"quality": 3, "natural": 2, "realistic": 4, "noticeable": 1}
         )
+        step = self.current_step()
         for _ in range(80):
-            step = self.current_step()
             if step == target:
-                return
+                step = self.current_step()  # the server's word, not the last redirect's
+                if step == target:
+                    return
             kind = step.split("-", 1)[-1]  # "pair2-clip_1": clip_1 of the second pair
             if step == "consent":
                 resp = self.post_form("consent", {"agree": "yes"})
@@ -260,7 +262,21 @@ class Bot:
             else:
                 raise AssertionError(f"cannot advance from {step} to {target}")
             assert resp.status_code in (201, 303), resp.text
+            step = self._step_after(resp) or self.current_step()
         raise AssertionError(f"did not reach {target}")
+
+    def _step_after(self, resp: httpx.Response) -> str | None:
+        """The step a form's 303 or an answer's ``next_url`` sends the participant to (the
+        server's current step), so that advancing needs no extra GET per step; None when it
+        names no step of this study."""
+        if resp.status_code == 303:
+            url = resp.headers["location"]
+        else:
+            url = str(resp.json().get("next_url", ""))
+        path = httpx.URL(url).path
+        prefix = f"/s/{self.study_id}/"
+        step = path[len(prefix) :] if path.startswith(prefix) else ""
+        return step if step and "/" not in step else None
 
 
 @pytest.fixture

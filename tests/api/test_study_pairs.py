@@ -1,5 +1,6 @@
-"""A three-pair study end to end: 60 scripted participants, the balanced Latin-square
-assignment, the export's pair_id and session positions, and the mixed model in the report."""
+"""A three-pair study end to end: 36 scripted participants (3 per design cell), the balanced
+Latin-square assignment, the export's pair_id and session positions, and the mixed model in the
+report."""
 
 from __future__ import annotations
 
@@ -32,7 +33,7 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     from fastapi.testclient import TestClient
 
-N_PARTICIPANTS = 60
+N_PARTICIPANTS = 36  # 3 in each of the 12 design cells
 PAIRS = ("walk", "dance", "gesture")
 
 
@@ -49,7 +50,7 @@ def three_pair_study(path: Path) -> Path:
 
 
 @pytest.mark.slow
-def test_three_pairs_sixty_participants(
+def test_three_pairs_thirty_six_participants(
     settings: Settings, bot_type: type[Any], tmp_path: Path
 ) -> None:
     class PlantedBot(bot_type):  # type: ignore[misc, valid-type]
