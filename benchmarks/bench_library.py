@@ -10,7 +10,9 @@ Cases:
 Per case: the wall time of the single-process run (all cores, threads), its cells/s against
 the project's own :func:`stimuli.cost_matrix` rate on one 3000 x 3000 pair timed in the same
 run (best of 3, same weights), the peak resident memory of the process, and the same run with
-``--dask local:2`` (a local cluster: one worker process with two threads): its time relative to the single
+``--dask local:2`` (a local cluster: one worker process with two threads, started by the
+run), and the same on a cluster that is already running (its scheduler address, as after
+``dask scheduler`` + ``dask worker``, so without the start-up): time relative to the single
 process and whether the rows are identical. Targets (issue 12): < 120 s and < 2 GB for the
 generated hour, cells/s >= 0.7 x cost_matrix's, dask within 1.3 x, same rows.
 
@@ -21,11 +23,14 @@ uses 36 clips (a 6-minute library) to try the script out.
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import platform
 import resource
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -61,6 +66,22 @@ def cost_matrix_rate() -> float:
     return a.n_frames * b.n_frames / best
 
 
+@contextmanager
+def running_cluster() -> Iterator[str]:
+    """A scheduler and one 2-thread worker process on 127.0.0.1; yields the address."""
+    from distributed import LocalCluster
+
+    with LocalCluster(  # type: ignore[no-untyped-call]
+        n_workers=1,
+        threads_per_worker=2,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        silence_logs=logging.WARNING,
+    ) as cluster:
+        yield str(cluster.scheduler_address)
+
+
 def peak_rss_gb() -> float:
     """Peak resident memory of this process so far, GB."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e9
@@ -89,12 +110,22 @@ def run_case(name: str, motions: dict[str, Motion], ref_rate: float, dask: bool)
         t = time.perf_counter()
         on_dask = stimuli.library_transitions(motions, dask="local:2", **kw)  # type: ignore[arg-type]
         dt = time.perf_counter() - t
-        same = on_dask.equals(rows)
         lines.append(
             f"{'':<44} {'':>5} {'':>8} {'':>9}  --dask local:2 {dt:>7.1f} s  "
             f"{cells / dt:>9.3g} cells/s = {dt / single:.2f} x single time  "
-            f"rows identical: {'yes' if same else 'NO'}; of which about {fixed:.1f} s start-up "
-            "(a 2-clip run: cluster, workers' imports and JIT cache)"
+            f"rows identical: {'yes' if on_dask.equals(rows) else 'NO'}; of which about "
+            f"{fixed:.1f} s start-up (a 2-clip run: cluster, worker's imports and JIT cache)"
+        )
+        with running_cluster() as address:
+            stimuli.library_transitions(two, dask=address, **kw)  # type: ignore[arg-type]
+            t = time.perf_counter()
+            on_dask = stimuli.library_transitions(motions, dask=address, **kw)  # type: ignore[arg-type]
+            dt = time.perf_counter() - t
+        lines.append(
+            f"{'':<44} {'':>5} {'':>8} {'':>9}  --dask ADDRESS {dt:>7.1f} s  "
+            f"{cells / dt:>9.3g} cells/s = {dt / single:.2f} x single time  "
+            f"rows identical: {'yes' if on_dask.equals(rows) else 'NO'} (a running scheduler "
+            "with one 2-thread worker on this machine, as `dask scheduler` + `dask worker`)"
         )
     return lines
 
