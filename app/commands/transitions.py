@@ -97,7 +97,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "--dask",
         default=None,
         metavar="ADDRESS|local:N",
-        help="run on a Dask cluster (scheduler address) or on a local one: one worker process with N threads",
+        help="run on a Dask cluster (scheduler address) or local:N (one worker process, N threads)",
     )
     p.add_argument("--threads", type=_positive_count, default=None, help="threads (no --dask)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
