@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass
 from typing import Any
+from unittest import mock
 
 import httpx
 from fastapi.testclient import TestClient
 
+from app.experimenter import auth
 from app.experimenter.auth import create_experimenter
 from app.settings import Settings
 from app.storage.db import make_engine, make_sessionmaker
@@ -18,11 +21,25 @@ _CSRF_RE = re.compile(r'name="csrf_token" value="([^"]+)"')
 _META_RE = re.compile(r'<meta name="csrf-token" content="([^"]+)">')
 
 
+_app_hash = auth.hash_password
+
+
+@functools.cache
+def _password_hash(password: str) -> str:
+    """The app's argon2id hash of ``password``, made once per test session: each hash costs
+    0.1-0.7 s of CPU (64 MiB, 3 passes), and most experimenter tests make an account first."""
+    return _app_hash(password)
+
+
 def add_user(settings: Settings, name: str = "alice", password: str = PASSWORD) -> None:
-    """Create an experimenter account in ``settings``' database."""
+    """Create an experimenter account in ``settings``' database (``create_experimenter``
+    itself, with the session's hash of ``password``; logins verify it as usual)."""
     engine = make_engine(settings)
     try:
-        with make_sessionmaker(engine)() as session:
+        with (
+            make_sessionmaker(engine)() as session,
+            mock.patch.object(auth, "hash_password", _password_hash),
+        ):
             create_experimenter(session, name, password)
     finally:
         engine.dispose()
