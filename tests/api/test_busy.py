@@ -40,11 +40,14 @@ def test_lock_timeout_is_503_with_retry_after_and_changes_nothing(
         with write_lock_held(busy):
             api = bot.answer("questionnaire_1", ratings, key="busy-key-0001")
             page = bot.post_form("questionnaire_1", {**{k: str(v) for k, v in ratings.items()}})
-            arrival = make_bot(client).start(participant="busy-2")
+            newcomer = make_bot(client)
+            consent_page = newcomer.start(participant="busy-2")  # a read: no write lock needed
+            arrival = newcomer.post_form("consent", {"agree": "yes"})  # the enrolment writes
         assert api.status_code == 503
         assert api.headers["retry-after"] == "2"
         assert api.headers["content-type"].startswith("application/problem+json")
         assert api.json()["type"] == "/problems/busy"
+        assert consent_page.status_code == 200
         assert page.status_code == arrival.status_code == 503
         assert arrival.headers["retry-after"] == "2"
         assert '<meta http-equiv="refresh" content="2">' in arrival.text

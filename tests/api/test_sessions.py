@@ -130,6 +130,24 @@ def test_a_bare_get_of_the_link_enrols_nobody_and_does_not_count(
     assert (p.participant_label, p.step) == ("real", "screening")
 
 
+def test_a_consent_whose_answer_was_lost_is_sent_again_and_resumes(
+    client: TestClient, seeded: Settings
+) -> None:
+    """A client whose consent timed out after the server enrolled it (the answer and its cookie
+    lost) sends it again: the recruiter id resumes that session with a new token, no second
+    enrolment (what the load harness's retries rely on)."""
+    link = {"participant": "lost-answer"}
+    first = client.post("/s/demo/start", params=link, data={"agree": "yes"})
+    assert first.status_code == 303
+    client.cookies.clear()  # the response never reached the client
+    again = client.post("/s/demo/start", params=link, data={"agree": "yes"})
+    assert (again.status_code, again.headers["location"]) == (303, "/s/demo/screening")
+    assert again.cookies[COOKIE] != first.cookies[COOKIE]
+    assert client.get("/s/demo/screening").status_code == 200
+    (p,) = _participants(seeded)
+    assert (p.step, p.browser_switches) == ("screening", 1)
+
+
 def test_two_participant_links_in_one_browser_cannot_cross_over(client: TestClient) -> None:
     """One browser (one cookie jar): participant A's tab, then B's link in a second tab."""
     a = client.post("/s/demo/start", params={"participant": "tab-a"}, data={"agree": "yes"})

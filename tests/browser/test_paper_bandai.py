@@ -109,7 +109,7 @@ def test_paper_bandai_end_to_end(
     with httpx.Client(base_url=server.url, follow_redirects=False, timeout=60) as http:
         for k, realistic in enumerate((1, 3, 2)):
             bot = Watcher(http, study_id="paper-bandai")
-            assert bot.start(participant=f"bandai-{k}").status_code == 303
+            assert bot.enrol(participant=f"bandai-{k}").status_code == 303
             bot.advance_to(
                 "done", {"quality": 2, "natural": 2, "realistic": realistic, "noticeable": 2}
             )
