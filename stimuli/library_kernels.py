@@ -30,6 +30,11 @@ from typing import Any
 
 import numpy as np
 
+# the chord polynomials of stimuli.cost, jitted here with the same options: the library's
+# float64 recheck keeps the bits of cost_matrix(..., dtype=np.float64)
+from stimuli.cost.polynomial import _acos2_poly_py as _poly32_py
+from stimuli.cost.polynomial import _chord2_poly_py as _poly64_py
+
 # rebound to the jitted versions before the kernels using them are compiled (_compiled())
 _poly32: Any = None
 _poly64: Any = None
@@ -44,42 +49,6 @@ _row_candidates: Any = None
 
 BIG = 1e38
 """The scratch block's "no cell" value (finite, so the fastmath scan may assume no inf)."""
-
-
-def _poly32_py(m: Any, c: Any) -> Any:
-    # m G(m), G of degree 8 (c[0..8], highest first): the float32 squared geodesic angle
-    p = c[0]
-    p = p * m + c[1]
-    p = p * m + c[2]
-    p = p * m + c[3]
-    p = p * m + c[4]
-    p = p * m + c[5]
-    p = p * m + c[6]
-    p = p * m + c[7]
-    p = p * m + c[8]
-    return m * p
-
-
-def _poly64_py(m: Any, c: Any) -> Any:
-    # m G(m) with G's 17 coefficients, unrolled exactly as stimuli.cost's float64 kernel
-    p = c[0]
-    p = p * m + c[1]
-    p = p * m + c[2]
-    p = p * m + c[3]
-    p = p * m + c[4]
-    p = p * m + c[5]
-    p = p * m + c[6]
-    p = p * m + c[7]
-    p = p * m + c[8]
-    p = p * m + c[9]
-    p = p * m + c[10]
-    p = p * m + c[11]
-    p = p * m + c[12]
-    p = p * m + c[13]
-    p = p * m + c[14]
-    p = p * m + c[15]
-    p = p * m + c[16]
-    return m * p
 
 
 def _rows32_py(
