@@ -15,6 +15,7 @@ from sqlalchemy import select
 from app.settings import Settings
 from app.storage.db import make_engine, make_sessionmaker
 from app.storage.models import AuditEntry, Participant, Response, Study
+from app.study.study_file import parse_study
 
 Bot = Any
 
@@ -91,6 +92,7 @@ def test_search_by_recruiter_id_works_when_only_the_hash_is_kept(
             **study.config,
             "recruitment": {**study.config["recruitment"], "store_recruiter_ids": False},
         }
+        study.config_sha256 = parse_study(study.config, source="test").sha256()  # new digest
         db.commit()
     engine.dispose()
     b = bot()

@@ -22,7 +22,7 @@ from app.storage.migrate import upgrade_database
 from app.storage.models import PlayStart, Study
 from app.study.export import participant_rows
 from app.study.seeding import seed_study
-from app.study.study_file import load_study
+from app.study.study_file import load_study, parse_study
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")
@@ -46,6 +46,8 @@ def _set_option(settings: Settings, **options: Any) -> None:
             study = session.get(Study, "demo")
             assert study is not None
             study.config = {**study.config, **options}
+            # a new digest, so the per-process cache of parsed definitions sees the change
+            study.config_sha256 = parse_study(study.config, source="test").sha256()
             session.commit()
     finally:
         engine.dispose()

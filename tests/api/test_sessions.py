@@ -18,6 +18,7 @@ from app.settings import Settings
 from app.storage.db import make_engine, make_sessionmaker
 from app.storage.models import AuditEntry, Participant, Study
 from app.study.export import participant_rows
+from app.study.study_file import parse_study
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")
@@ -215,6 +216,7 @@ def hash_only(seeded: Settings) -> Iterator[TestClient]:
             **study.config,
             "recruitment": {**study.config["recruitment"], "store_recruiter_ids": False},
         }
+        study.config_sha256 = parse_study(study.config, source="test").sha256()  # new digest
         session.commit()
     finally:
         session.close()
