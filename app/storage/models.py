@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 from datetime import UTC, datetime
 from typing import Any
 
@@ -16,6 +18,7 @@ from sqlalchemy import (
     String,
     Text,
     UniqueConstraint,
+    event,
     false,
     true,
 )
@@ -73,6 +76,18 @@ class Study(Base):
         CheckConstraint("state IN ('draft', 'launched')", name="ck_studies_state"),
         CheckConstraint("target_n IS NULL OR target_n > 0", name="ck_studies_target_n"),
     )
+
+
+def config_digest(config: dict[str, Any]) -> str:
+    """sha256 of a stored definition: ``StudyConfig.sha256()`` of the config it was dumped from."""
+    return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()
+
+
+@event.listens_for(Study.config, "set")
+def _digest_on_set(target: Study, value: dict[str, Any], _old: Any, _initiator: Any) -> None:
+    # every definition stored through the ORM carries its own digest, so the per-process cache
+    # of parsed definitions (app.study.catalog, keyed by it) never serves a replaced one
+    target.config_sha256 = config_digest(value)
 
 
 class Stimulus(Base):
