@@ -6,7 +6,6 @@ The live study server and the scripted participants come from ``tests/conftest.p
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 from collections.abc import Callable, Iterator, Mapping
@@ -19,6 +18,7 @@ from participant import FLOW_CLIP_FRAMES
 from player_clips import clip_from_positions, walk_positions
 from player_site import ORIGIN, PlayerSite
 from playwright.sync_api import Page
+from virtual_display import virtual_display_script
 
 from app.settings import Settings
 from app.storage.db import make_engine, make_sessionmaker
@@ -89,62 +89,12 @@ def site(page: Page) -> Iterator[PlayerSite]:
         route.abort()
 
 
-FAKE_VSYNC_JS = """
-(() => {
-  // A virtual display: each "vsync" advances performance.now() by one refresh period and runs
-  // the queued requestAnimationFrame callbacks with that time. Vsyncs follow each other as fast
-  // as the page can paint (a real macrotask between them), so a 6 s clip takes well under 6 s.
-  const cfg = __CONFIG__;
-  const period = 1000 / cfg.hz;
-  // a message-channel macrotask: not clamped to 4 ms like nested setTimeout(0)
-  const channel = new MessageChannel();
-  channel.port1.onmessage = () => vsync();
-  const nextTask = () => channel.port2.postMessage(0);
-  let now = 1000.0;
-  let queue = [];
-  let nextId = 1;
-  let scheduled = false;
-  const state = { ticks: 0, paused: false, log: [], stopAtTick: -1 };
-  performance.now = () => now;
-  window.requestAnimationFrame = (cb) => {
-    const id = nextId++;
-    queue.push([id, cb]);
-    schedule();
-    return id;
-  };
-  window.cancelAnimationFrame = (id) => { queue = queue.filter((entry) => entry[0] !== id); };
-  function schedule() {
-    if (!scheduled && !state.paused) { scheduled = true; nextTask(); }
-  }
-  function vsync() {
-    scheduled = false;
-    if (state.paused) return;
-    state.ticks += 1;
-    now += period;
-    const stall = cfg.stalls[String(state.ticks)];
-    if (stall) now += stall;
-    const due = queue;
-    queue = [];
-    state.log.push(now);
-    for (const [, cb] of due) cb(now);
-    if (state.ticks === state.stopAtTick) state.paused = true;
-    if (queue.length) schedule();
-  }
-  state.advance = (ms) => { now += ms; };
-  state.pause = () => { state.paused = true; };
-  state.resume = () => { state.paused = false; if (queue.length) schedule(); };
-  window.__vsync = state;
-})();
-"""
-
-
 @pytest.fixture
 def fake_vsync(page: Page) -> Callable[..., None]:
     """Install a virtual display of ``hz`` Hz (and optional stalls: {tick: extra ms})."""
 
     def install(hz: float, stalls: dict[int, float] | None = None) -> None:
-        cfg = {"hz": hz, "stalls": {str(k): v for k, v in (stalls or {}).items()}}
-        page.add_init_script(FAKE_VSYNC_JS.replace("__CONFIG__", json.dumps(cfg)))
+        page.add_init_script(virtual_display_script(hz, stalls))
 
     return install
 

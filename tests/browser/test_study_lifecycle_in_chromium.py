@@ -21,6 +21,7 @@ from PIL import Image
 from player_clips import clip_from_positions, walk_positions
 from playwright.sync_api import Browser, Locator, Page, expect
 from sqlalchemy import select
+from virtual_display import virtual_display_script
 
 from app.experimenter.auth import create_experimenter
 from app.settings import Settings
@@ -77,6 +78,9 @@ def test_form_draft_preview_launch_and_a_participant_completes(
     _add_user(study)
     server = live_server(study)
     context = browser.new_context(viewport={"width": 1200, "height": 900})
+    # the library's 6 s clips play on a virtual display, as fast as chromium paints them (the
+    # real-time playback of the flow is tests/browser/test_study_flow.py's)
+    context.add_init_script(virtual_display_script())
     page = context.new_page()
     page.set_default_timeout(30_000)
     _login(page, server.url, "/dashboard")
@@ -118,6 +122,7 @@ def test_form_draft_preview_launch_and_a_participant_completes(
 
     # a participant in a browser of their own completes it; the dashboard follows live
     other = browser.new_context(viewport={"width": 1280, "height": 800})
+    other.add_init_script(virtual_display_script())
     person = other.new_page()
     person.set_default_timeout(30_000)
     person.goto(f"{server.url}/s/{STUDY_ID}/start?participant=p-1")
