@@ -253,6 +253,17 @@ def _run_chunk_py(
     k_i = np.empty(keep, dtype=np.int64)
     k_j = np.empty(keep, dtype=np.int64)
     k_c = np.empty(keep, dtype=np.float64)
+    # one scratch block for the whole chunk, as large as its largest item: a fresh block per
+    # item (~0.5 MB) would be an mmap/munmap and page faults each time wherever malloc's
+    # thresholds are fixed (Dask's nannies set MALLOC_TRIM_THRESHOLD_ for their workers)
+    max_cells, max_nb = 1, 1
+    for it in range(items.shape[0]):
+        nb_it = starts[items[it, 1] + 1] - starts[items[it, 1]]
+        max_cells = max(max_cells, (items[it, 3] - items[it, 2] + 2) * (nb_it + 2))
+        max_nb = max(max_nb, nb_it)
+    scratch = np.empty(max_cells, dtype=np.float32)
+    row_j_all = np.empty(max_nb, dtype=np.int64)
+    score_all = np.empty(max_nb + 2, dtype=np.float32)
     for it in range(items.shape[0]):
         a, b, i0, i1 = items[it, 0], items[it, 1], items[it, 2], items[it, 3]
         reg = regions[it]
@@ -260,9 +271,10 @@ def _run_chunk_py(
         na, nb = starts[a + 1] - sa, starts[b + 1] - sb
         cr, co = _centres(lo, hi, a, b, n_root, n_q)
         # 1. the float32 block with its halo rows and +inf columns on both sides
-        buf = np.full((i1 - i0 + 2, nb + 2), big, dtype=np.float32)
-        row_j = np.empty(nb, dtype=np.int64)
-        score = np.empty(nb + 2, dtype=np.float32)
+        buf = scratch[: (i1 - i0 + 2) * (nb + 2)].reshape((i1 - i0 + 2, nb + 2))
+        buf[:] = big
+        row_j = row_j_all[:nb]
+        score = score_all[: nb + 2]
         r_lo, r_hi = max(i0 - 1, 0), min(i1 + 1, na)
         _rows32(f32, sa + r_lo, r_hi - r_lo, sb, nb, buf, r_lo - (i0 - 1))
         for r in range(r_hi - r_lo):
