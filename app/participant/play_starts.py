@@ -17,10 +17,8 @@ from sqlalchemy.orm import Session
 from app.errors import ConflictError
 from app.participant.api_models import PlayStartIn
 from app.participant.idempotency import remember, replay, request_digest
-from app.participant.participation import current_at
-from app.participant.session_clips import clip_state, step_of_stimulus, visible_stimulus
+from app.participant.session_clips import clip_state, current_clip
 from app.storage.models import Participant, PlayStart, utcnow
-from app.study.flow import CLIP_STEPS
 from app.study.study_file import StudyConfig
 
 PLAY_START_ENDPOINT = "playback-start"
@@ -46,13 +44,7 @@ def record_play_start(
         earlier = replay(session, participant.id, PLAY_START_ENDPOINT, key, digest)
         if earlier is not None:
             return earlier.status_code, earlier.body
-    at = current_at(participant)
-    stimulus = visible_stimulus(session, participant, config, body.clip_id)
-    if at.step not in CLIP_STEPS or step_of_stimulus(participant, config, stimulus) != at:
-        raise ConflictError(
-            f"clip {body.clip_id!r} is not the clip of the current step ({at.key})",
-            slug="wrong-step",
-        )
+    at, stimulus = current_clip(session, participant, config, body.clip_id)
     state = clip_state(session, participant, config, at)
     if not state.can_play:
         raise ConflictError(

@@ -89,6 +89,20 @@ def visible_stimulus(
     return stimulus
 
 
+def current_clip(
+    session: Session, participant: Participant, config: StudyConfig, clip_id: str
+) -> tuple[At, Stimulus]:
+    """The current clip place and its clip ``clip_id``; 409 ``wrong-step`` for another clip."""
+    at = current_at(participant)
+    stimulus = visible_stimulus(session, participant, config, clip_id)
+    if at.step not in CLIP_STEPS or step_of_stimulus(participant, config, stimulus) != at:
+        raise ConflictError(
+            f"clip {clip_id!r} is not the clip of the current step ({at.key})",
+            slug="wrong-step",
+        )
+    return at, stimulus
+
+
 def session_clip_ids(session: Session, participant: Participant, config: StudyConfig) -> list[str]:
     """The ids of the clips this participant will see, in the order they are shown."""
     return [
@@ -187,13 +201,7 @@ def record_playback(
         earlier = replay(session, participant.id, PLAYBACK_ENDPOINT, key, digest)
         if earlier is not None:
             return earlier.status_code, earlier.body
-    at = current_at(participant)
-    stimulus = visible_stimulus(session, participant, config, body.clip_id)
-    if at.step not in CLIP_STEPS or step_of_stimulus(participant, config, stimulus) != at:
-        raise ConflictError(
-            f"clip {body.clip_id!r} is not the clip of the current step ({at.key})",
-            slug="wrong-step",
-        )
+    at, stimulus = current_clip(session, participant, config, body.clip_id)
     if body.ended_at < body.started_at:
         raise InvalidResponseError(
             "ended_at is before started_at",
