@@ -205,7 +205,8 @@ def participants(
     ]
 
 
-def _participant(session: Session, study_id: str, participant_id: str) -> Participant:
+def study_participant(session: Session, study_id: str, participant_id: str) -> Participant:
+    """The participant ``participant_id`` of study ``study_id``; NotFoundError if there is none."""
     p = session.get(Participant, participant_id)
     if p is None or p.study_id != study_id:
         raise NotFoundError(
@@ -220,7 +221,7 @@ def participant_detail(
 ) -> dict[str, Any]:
     """Everything stored about one participant: answers, timings, playbacks, screening."""
     _, config = get_study(session, study_id)
-    p = _participant(session, study_id, participant_id)
+    p = study_participant(session, study_id, participant_id)
     now = now or utcnow()
     timeout = timedelta(minutes=config.abandonment_timeout_minutes)
     labels = {
@@ -308,7 +309,7 @@ def exclude_participant(
     session: Session, study_id: str, participant_id: str, *, actor: str, reason: str
 ) -> Participant:
     """Mark a participant excluded (kept in the data with status ``excluded``); audit-logged."""
-    p = _participant(session, study_id, participant_id)
+    p = study_participant(session, study_id, participant_id)
     reason = reason.strip()[:500]
     if not reason:
         raise InvalidResponseError(
@@ -340,7 +341,7 @@ def withdraw_participant(
 ) -> dict[str, Any]:
     """Delete every row of a participant (answers, playbacks, screening, assignment); the
     audit log keeps only the pseudonymous id, the group and the counts deleted."""
-    p = _participant(session, study_id, participant_id)
+    p = study_participant(session, study_id, participant_id)
     counts = {
         name: int(
             session.scalar(

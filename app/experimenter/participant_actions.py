@@ -8,8 +8,8 @@ from typing import Any
 from sqlalchemy import delete, func, select
 from sqlalchemy.orm import Session
 
-from app.errors import ConflictError, NotFoundError
-from app.experimenter.dashboard_data import audit
+from app.errors import ConflictError
+from app.experimenter.dashboard_data import audit, study_participant
 from app.security import keyed_hash, new_nonce
 from app.settings import Settings
 from app.storage.models import (
@@ -26,21 +26,11 @@ from app.study.exits import EXPERIMENTER_REASON
 from app.study.flow import Step
 
 
-def _participant(session: Session, study_id: str, participant_id: str) -> Participant:
-    p = session.get(Participant, participant_id)
-    if p is None or p.study_id != study_id:
-        raise NotFoundError(
-            f"study {study_id!r} has no participant {participant_id!r}",
-            slug="unknown-participant",
-        )
-    return p
-
-
 def undo_exclusion(
     session: Session, study_id: str, participant_id: str, *, actor: str
 ) -> Participant:
     """Take back an experimenter's exclusion: the status and step before it return."""
-    p = _participant(session, study_id, participant_id)
+    p = study_participant(session, study_id, participant_id)
     if p.status != "excluded" or not (p.exclusion_reason or "").startswith(EXPERIMENTER_REASON):
         raise ConflictError(
             f"participant {p.id!r} is not excluded by the experimenter; nothing to undo",
@@ -80,7 +70,7 @@ def reset_session(
     """Start the session over from the consent page, in the same group: its screening answers,
     answers, playbacks and play starts are deleted (counts logged), every browser's token stops
     working, and the recruiter id's link resumes it in any browser."""
-    p = _participant(session, study_id, participant_id)
+    p = study_participant(session, study_id, participant_id)
     tables = (
         ("responses", Response),
         ("playbacks", Playback),

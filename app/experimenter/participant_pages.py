@@ -87,19 +87,36 @@ def submit_withdraw(
     form: FormDep,
 ) -> Response:
     """Delete all data of a participant (typed confirmation required; logged)."""
-    if form.get("confirm", "").strip() != participant_id:
-        return _detail_error(
-            request,
-            user,
-            session,
-            study_id,
-            participant_id,
-            "type the participant id to confirm the withdrawal",
-        )
+    refused = _unconfirmed(request, user, session, form, study_id, participant_id, "withdrawal")
+    if refused is not None:
+        return refused
     data.withdraw_participant(
         session, study_id, participant_id, actor=user.username, reason=form.get("reason", "")
     )
     return see_other(f"/dashboard/studies/{study_id}/participants?withdrawn={participant_id}")
+
+
+def _unconfirmed(
+    request: Request,
+    user: CurrentUser,
+    session: Session,
+    form: dict[str, str],
+    study_id: str,
+    participant_id: str,
+    action: str,
+) -> HTMLResponse | None:
+    """The participant page with an error (422) unless the form's ``confirm`` field holds the
+    participant id, typed to confirm ``action``; None when it does."""
+    if form.get("confirm", "").strip() == participant_id:
+        return None
+    return _detail_error(
+        request,
+        user,
+        session,
+        study_id,
+        participant_id,
+        f"type the participant id to confirm the {action}",
+    )
 
 
 def _detail_error(
@@ -138,14 +155,8 @@ def submit_reset(
     form: FormDep,
 ) -> Response:
     """Start a session over (typed confirmation; logged): the link then starts it again."""
-    if form.get("confirm", "").strip() != participant_id:
-        return _detail_error(
-            request,
-            user,
-            session,
-            study_id,
-            participant_id,
-            "type the participant id to confirm the reset",
-        )
+    refused = _unconfirmed(request, user, session, form, study_id, participant_id, "reset")
+    if refused is not None:
+        return refused
     reset_session(session, settings, study_id, participant_id, actor=user.username)
     return see_other(f"/dashboard/studies/{study_id}/participants?reset={participant_id}")

@@ -238,6 +238,7 @@ def test_withdraw_deletes_the_data_logs_it_and_exports_respect_it(
     url = f"/dashboard/studies/demo/participants/{leaving}/withdraw"
     wrong = exp.post(url, {"confirm": "not-the-id"})
     assert wrong.status_code == 422
+    assert "type the participant id to confirm the withdrawal" in wrong.text
     assert counts() == before
     assert exp.post(url, {"confirm": leaving, "reason": "asked by email"}).status_code == 303
     after = counts()

@@ -144,7 +144,13 @@ def test_reset_starts_the_session_again_from_the_link(
     b.advance_to("questionnaire_2")
     before = _one(seeded, prolific_pid="stuck-pid")
     url = f"/dashboard/studies/demo/participants/{before.id}"
-    assert exp.post(f"{url}/reset", {"confirm": "wrong"}).status_code == 422
+    wrong = exp.post(f"{url}/reset", {"confirm": "wrong"})
+    assert wrong.status_code == 422
+    assert "type the participant id to confirm the reset" in wrong.text
+    assert counts()["responses"] == 4
+    unknown = "/dashboard/studies/demo/participants/p_ffffffffffffffff"
+    assert exp.post(f"{unknown}/reset", {"confirm": "p_ffffffffffffffff"}).status_code == 404
+    assert exp.post(f"{unknown}/undo-exclusion", {}).status_code == 404
     assert counts()["responses"] == 4
     done = exp.post(f"{url}/reset", {"confirm": before.id})
     assert done.status_code == 303
