@@ -16,10 +16,13 @@ boundary). Per item it
    below the threshold, and stops once ``top_k`` are kept and the next float32 value is more
    than ``eps`` above the ``top_k``-th float64 cost.
 
-The float32 part is the 4-row tile of :mod:`stimuli.cost` (the polynomial geodesic angle on
-the squared chord), serial here: parallelism comes from running chunks on several threads
-(the kernels release the GIL) or Dask workers. Numba is imported and the kernels compiled on
-first use (``cache=True``: later processes load the machine code).
+The float32 part calls the 4-row tile of :mod:`stimuli.cost`'s float32 kernel
+(:func:`stimuli.cost.kernels.numba_tile4`: the polynomial geodesic angle on the squared chord,
+the same float32 values), serial here: parallelism comes from running chunks on several
+threads (the kernels release the GIL) or Dask workers. Numba is imported and the kernels
+compiled on first use (``cache=True``: later processes load the machine code; numba's cache
+does not notice edits in another file, so after changing the tile or the polynomials in
+:mod:`stimuli.cost`, touch this file or clear ``__pycache__``).
 """
 
 from __future__ import annotations
@@ -30,13 +33,14 @@ from typing import Any
 
 import numpy as np
 
-# the chord polynomials of stimuli.cost, jitted here with the same options: the library's
+from stimuli.cost import kernels as cost_kernels
+
+# the chord polynomial of stimuli.cost, jitted here with the same options: the library's
 # float64 recheck keeps the bits of cost_matrix(..., dtype=np.float64)
-from stimuli.cost.polynomial import _acos2_poly_py as _poly32_py
 from stimuli.cost.polynomial import _chord2_poly_py as _poly64_py
 
 # rebound to the jitted versions before the kernels using them are compiled (_compiled())
-_poly32: Any = None
+_tile4: Any = None  # stimuli.cost's float32 tile
 _poly64: Any = None
 _rows32: Any = None
 _cost64: Any = None
@@ -55,17 +59,13 @@ def _rows32_py(
     f: Any, ga: int, n_rows: int, gb: int, nb: int, buf: Any, r_off: int
 ) -> None:  # pragma: no cover - compiled by numba
     # float32 cost of library rows ga .. ga + n_rows - 1 against columns gb .. gb + nb - 1 into
-    # buf[r_off + r, 1 + j]; tiles of 4 rows x 512 columns (B's values loaded once for 4 rows)
-    root, quat, omega, root_t, quat_t, omega_t, w, c = f
-    n_root = root.shape[1]
-    n_q = quat.shape[1]
-    two = c[9]
-    four = c[10]
+    # buf[r_off + r, 1 + j]; the tiles of stimuli.cost's float32 kernel (4 rows x 512 columns)
     block = 512
     acc0 = np.empty(block, dtype=np.float32)
     acc1 = np.empty(block, dtype=np.float32)
     acc2 = np.empty(block, dtype=np.float32)
     acc3 = np.empty(block, dtype=np.float32)
+    acc = (acc0, acc1, acc2, acc3)
     for t in range(0, n_rows, 4):
         rows = min(4, n_rows - t)
         i0 = ga + t
@@ -74,62 +74,7 @@ def _rows32_py(
         i3 = ga + t + min(3, rows - 1)
         for j0 in range(0, nb, block):
             nbk = min(block, nb - j0)
-            c0 = gb + j0
-            for jj in range(nbk):
-                acc0[jj] = 0
-                acc1[jj] = 0
-                acc2[jj] = 0
-                acc3[jj] = 0
-            for d in range(n_root):
-                a0, a1, a2, a3 = root[i0, d], root[i1, d], root[i2, d], root[i3, d]
-                row = root_t[d, c0 : c0 + nbk]
-                for jj in range(nbk):
-                    b = row[jj]
-                    t0, t1, t2, t3 = a0 - b, a1 - b, a2 - b, a3 - b
-                    acc0[jj] += t0 * t0
-                    acc1[jj] += t1 * t1
-                    acc2[jj] += t2 * t2
-                    acc3[jj] += t3 * t3
-            for k in range(n_q):
-                wk = w[k]
-                p00, p01, p02, p03 = quat[i0, k, 0], quat[i0, k, 1], quat[i0, k, 2], quat[i0, k, 3]
-                p10, p11, p12, p13 = quat[i1, k, 0], quat[i1, k, 1], quat[i1, k, 2], quat[i1, k, 3]
-                p20, p21, p22, p23 = quat[i2, k, 0], quat[i2, k, 1], quat[i2, k, 2], quat[i2, k, 3]
-                p30, p31, p32, p33 = quat[i3, k, 0], quat[i3, k, 1], quat[i3, k, 2], quat[i3, k, 3]
-                o00, o01, o02 = omega[i0, k, 0], omega[i0, k, 1], omega[i0, k, 2]
-                o10, o11, o12 = omega[i1, k, 0], omega[i1, k, 1], omega[i1, k, 2]
-                o20, o21, o22 = omega[i2, k, 0], omega[i2, k, 1], omega[i2, k, 2]
-                o30, o31, o32 = omega[i3, k, 0], omega[i3, k, 1], omega[i3, k, 2]
-                qb0 = quat_t[k, 0, c0 : c0 + nbk]
-                qb1 = quat_t[k, 1, c0 : c0 + nbk]
-                qb2 = quat_t[k, 2, c0 : c0 + nbk]
-                qb3 = quat_t[k, 3, c0 : c0 + nbk]
-                ob0 = omega_t[k, 0, c0 : c0 + nbk]
-                ob1 = omega_t[k, 1, c0 : c0 + nbk]
-                ob2 = omega_t[k, 2, c0 : c0 + nbk]
-                for jj in range(nbk):
-                    b0, b1, b2, b3 = qb0[jj], qb1[jj], qb2[jj], qb3[jj]
-                    e0, e1, e2 = ob0[jj], ob1[jj], ob2[jj]
-                    f0, f1, f2, f3 = p00 - b0, p01 - b1, p02 - b2, p03 - b3
-                    g0, g1, g2, g3 = p10 - b0, p11 - b1, p12 - b2, p13 - b3
-                    h0, h1, h2, h3 = p20 - b0, p21 - b1, p22 - b2, p23 - b3
-                    l0, l1, l2, l3 = p30 - b0, p31 - b1, p32 - b2, p33 - b3
-                    q0 = f0 * f0 + f1 * f1 + f2 * f2 + f3 * f3
-                    q1 = g0 * g0 + g1 * g1 + g2 * g2 + g3 * g3
-                    q2 = h0 * h0 + h1 * h1 + h2 * h2 + h3 * h3
-                    q3 = l0 * l0 + l1 * l1 + l2 * l2 + l3 * l3
-                    x0 = min(min(q0, four - q0), two)
-                    x1 = min(min(q1, four - q1), two)
-                    x2 = min(min(q2, four - q2), two)
-                    x3 = min(min(q3, four - q3), two)
-                    u0, u1, u2 = o00 - e0, o01 - e1, o02 - e2
-                    v0, v1, v2 = o10 - e0, o11 - e1, o12 - e2
-                    s0, s1, s2 = o20 - e0, o21 - e1, o22 - e2
-                    z0, z1, z2 = o30 - e0, o31 - e1, o32 - e2
-                    acc0[jj] += wk * _poly32(x0, c) + (u0 * u0 + u1 * u1 + u2 * u2)
-                    acc1[jj] += wk * _poly32(x1, c) + (v0 * v0 + v1 * v1 + v2 * v2)
-                    acc2[jj] += wk * _poly32(x2, c) + (s0 * s0 + s1 * s1 + s2 * s2)
-                    acc3[jj] += wk * _poly32(x3, c) + (z0 * z0 + z1 * z1 + z2 * z2)
+            _tile4(f, i0, i1, i2, i3, gb + j0, nbk, acc)
             out0 = buf[r_off + t, 1 + j0 : 1 + j0 + nbk]
             for jj in range(nbk):
                 out0[jj] = acc0[jj]
@@ -383,11 +328,11 @@ def cell_costs(
 @functools.cache
 def _compiled() -> Callable[..., Any]:
     """The jitted :func:`run_chunk` body (compiled on first use, cached on disk)."""
-    global _poly32, _poly64, _rows32, _cost64, _is_min64, _admissible, _centres, _grow, _after
+    global _tile4, _poly64, _rows32, _cost64, _is_min64, _admissible, _centres, _grow, _after
     global _row_candidates
     import numba
 
-    _poly32 = numba.njit(inline="always", fastmath=True, cache=True)(_poly32_py)
+    _tile4 = cost_kernels.numba_tile4()
     _poly64 = numba.njit(inline="always", cache=True)(_poly64_py)
     _rows32 = numba.njit(nogil=True, fastmath=True, cache=True)(_rows32_py)
     _cost64 = numba.njit(nogil=True, cache=True)(_cost64_py)

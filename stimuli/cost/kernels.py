@@ -155,6 +155,87 @@ def _prepare(fa: FrameFeatures, fb: FrameFeatures, nu: float, dtype: np.dtype[An
 prange: Any = range  # rebound to numba.prange before the kernels are compiled
 _acos2_poly: Any = None  # rebound to the jitted polynomials before the kernels are compiled
 _chord2_poly: Any = None
+_tile4: Any = None
+
+
+def _tile4_py(
+    f: Any, i0: int, i1: int, i2: int, i3: int, j0: int, nb: int, acc: Any
+) -> None:  # pragma: no cover - compiled by numba (inlined); the python body is not run
+    # float32 cost of rows i0 .. i3 of A against columns j0 .. j0 + nb - 1 of B into
+    # acc = (acc0, .., acc3)[:nb], f = (root_a, quat_a, omega_a, root_bt, quat_bt, omega_bt, w,
+    # consts): per joint one fused pass over the columns (geodesic term by the polynomial +
+    # angular velocity term), B's values loaded once for 4 rows. The tile of _poly_kernel_py
+    # and of stimuli.library_kernels (the library's float32 block): the same float32 values
+    root_a, quat_a, omega_a, root_bt, quat_bt, omega_bt, w, c = f
+    acc0, acc1, acc2, acc3 = acc
+    two = c[9]
+    four = c[10]
+    n_root = root_a.shape[1]
+    n_q = quat_a.shape[1]
+    for jj in range(nb):
+        acc0[jj] = 0
+        acc1[jj] = 0
+        acc2[jj] = 0
+        acc3[jj] = 0
+    for d in range(n_root):
+        a0 = root_a[i0, d]
+        a1 = root_a[i1, d]
+        a2 = root_a[i2, d]
+        a3 = root_a[i3, d]
+        row = root_bt[d, j0 : j0 + nb]
+        for jj in range(nb):
+            b = row[jj]
+            t0 = a0 - b
+            t1 = a1 - b
+            t2 = a2 - b
+            t3 = a3 - b
+            acc0[jj] += t0 * t0
+            acc1[jj] += t1 * t1
+            acc2[jj] += t2 * t2
+            acc3[jj] += t3 * t3
+    for k in range(n_q):
+        wk = w[k]
+        p00, p01, p02, p03 = quat_a[i0, k, 0], quat_a[i0, k, 1], quat_a[i0, k, 2], quat_a[i0, k, 3]
+        p10, p11, p12, p13 = quat_a[i1, k, 0], quat_a[i1, k, 1], quat_a[i1, k, 2], quat_a[i1, k, 3]
+        p20, p21, p22, p23 = quat_a[i2, k, 0], quat_a[i2, k, 1], quat_a[i2, k, 2], quat_a[i2, k, 3]
+        p30, p31, p32, p33 = quat_a[i3, k, 0], quat_a[i3, k, 1], quat_a[i3, k, 2], quat_a[i3, k, 3]
+        o00, o01, o02 = omega_a[i0, k, 0], omega_a[i0, k, 1], omega_a[i0, k, 2]
+        o10, o11, o12 = omega_a[i1, k, 0], omega_a[i1, k, 1], omega_a[i1, k, 2]
+        o20, o21, o22 = omega_a[i2, k, 0], omega_a[i2, k, 1], omega_a[i2, k, 2]
+        o30, o31, o32 = omega_a[i3, k, 0], omega_a[i3, k, 1], omega_a[i3, k, 2]
+        qb0 = quat_bt[k, 0, j0 : j0 + nb]
+        qb1 = quat_bt[k, 1, j0 : j0 + nb]
+        qb2 = quat_bt[k, 2, j0 : j0 + nb]
+        qb3 = quat_bt[k, 3, j0 : j0 + nb]
+        ob0 = omega_bt[k, 0, j0 : j0 + nb]
+        ob1 = omega_bt[k, 1, j0 : j0 + nb]
+        ob2 = omega_bt[k, 2, j0 : j0 + nb]
+        for jj in range(nb):
+            b0, b1, b2, b3 = qb0[jj], qb1[jj], qb2[jj], qb3[jj]
+            e0, e1, e2 = ob0[jj], ob1[jj], ob2[jj]
+            # squared chord m = min(|q_a - q_b|^2, |q_a + q_b|^2) = min(c, 4 - c) for
+            # unit quaternions: accurate in float32 for small angles, where
+            # 1 - (float32 dot) would lose them (see _same_hemisphere)
+            f0, f1, f2, f3 = p00 - b0, p01 - b1, p02 - b2, p03 - b3
+            g0, g1, g2, g3 = p10 - b0, p11 - b1, p12 - b2, p13 - b3
+            k0, k1, k2, k3 = p20 - b0, p21 - b1, p22 - b2, p23 - b3
+            l0, l1, l2, l3 = p30 - b0, p31 - b1, p32 - b2, p33 - b3
+            c0 = f0 * f0 + f1 * f1 + f2 * f2 + f3 * f3
+            c1 = g0 * g0 + g1 * g1 + g2 * g2 + g3 * g3
+            c2 = k0 * k0 + k1 * k1 + k2 * k2 + k3 * k3
+            c3 = l0 * l0 + l1 * l1 + l2 * l2 + l3 * l3
+            x0 = min(min(c0, four - c0), two)
+            x1 = min(min(c1, four - c1), two)
+            x2 = min(min(c2, four - c2), two)
+            x3 = min(min(c3, four - c3), two)
+            u0, u1, u2 = o00 - e0, o01 - e1, o02 - e2
+            v0, v1, v2 = o10 - e0, o11 - e1, o12 - e2
+            s0, s1, s2 = o20 - e0, o21 - e1, o22 - e2
+            r0, r1, r2 = o30 - e0, o31 - e1, o32 - e2
+            acc0[jj] += wk * _acos2_poly(x0, c) + (u0 * u0 + u1 * u1 + u2 * u2)
+            acc1[jj] += wk * _acos2_poly(x1, c) + (v0 * v0 + v1 * v1 + v2 * v2)
+            acc2[jj] += wk * _acos2_poly(x2, c) + (s0 * s0 + s1 * s1 + s2 * s2)
+            acc3[jj] += wk * _acos2_poly(x3, c) + (r0 * r0 + r1 * r1 + r2 * r2)
 
 
 def _poly_kernel_py(
@@ -169,15 +250,10 @@ def _poly_kernel_py(
     out: Any,
     block: int,
 ) -> None:  # pragma: no cover - compiled by numba; the python body is not run
-    # float32: tiles of 4 rows of A x `block` columns of B; per joint one fused pass over the
-    # columns (geodesic term by the polynomial + angular velocity term), B's values loaded once
-    # for 4 rows.
+    # float32: tiles of 4 rows of A x `block` columns of B (_tile4_py), rows in parallel
+    f = (root_a, quat_a, omega_a, root_bt, quat_bt, omega_bt, w, c)
     n = root_a.shape[0]
-    n_root = root_a.shape[1]
-    n_q = quat_a.shape[1]
     m = out.shape[1]
-    two = c[9]
-    four = c[10]
     for t in prange((n + 3) // 4):
         i0 = 4 * t
         i1 = min(i0 + 1, n - 1)
@@ -187,92 +263,10 @@ def _poly_kernel_py(
         acc1 = np.empty(block, dtype=out.dtype)
         acc2 = np.empty(block, dtype=out.dtype)
         acc3 = np.empty(block, dtype=out.dtype)
+        acc = (acc0, acc1, acc2, acc3)
         for j0 in range(0, m, block):
             nb = min(block, m - j0)
-            for jj in range(nb):
-                acc0[jj] = 0
-                acc1[jj] = 0
-                acc2[jj] = 0
-                acc3[jj] = 0
-            for d in range(n_root):
-                a0 = root_a[i0, d]
-                a1 = root_a[i1, d]
-                a2 = root_a[i2, d]
-                a3 = root_a[i3, d]
-                row = root_bt[d, j0 : j0 + nb]
-                for jj in range(nb):
-                    b = row[jj]
-                    t0 = a0 - b
-                    t1 = a1 - b
-                    t2 = a2 - b
-                    t3 = a3 - b
-                    acc0[jj] += t0 * t0
-                    acc1[jj] += t1 * t1
-                    acc2[jj] += t2 * t2
-                    acc3[jj] += t3 * t3
-            for k in range(n_q):
-                wk = w[k]
-                p00, p01, p02, p03 = (
-                    quat_a[i0, k, 0],
-                    quat_a[i0, k, 1],
-                    quat_a[i0, k, 2],
-                    quat_a[i0, k, 3],
-                )
-                p10, p11, p12, p13 = (
-                    quat_a[i1, k, 0],
-                    quat_a[i1, k, 1],
-                    quat_a[i1, k, 2],
-                    quat_a[i1, k, 3],
-                )
-                p20, p21, p22, p23 = (
-                    quat_a[i2, k, 0],
-                    quat_a[i2, k, 1],
-                    quat_a[i2, k, 2],
-                    quat_a[i2, k, 3],
-                )
-                p30, p31, p32, p33 = (
-                    quat_a[i3, k, 0],
-                    quat_a[i3, k, 1],
-                    quat_a[i3, k, 2],
-                    quat_a[i3, k, 3],
-                )
-                o00, o01, o02 = omega_a[i0, k, 0], omega_a[i0, k, 1], omega_a[i0, k, 2]
-                o10, o11, o12 = omega_a[i1, k, 0], omega_a[i1, k, 1], omega_a[i1, k, 2]
-                o20, o21, o22 = omega_a[i2, k, 0], omega_a[i2, k, 1], omega_a[i2, k, 2]
-                o30, o31, o32 = omega_a[i3, k, 0], omega_a[i3, k, 1], omega_a[i3, k, 2]
-                qb0 = quat_bt[k, 0, j0 : j0 + nb]
-                qb1 = quat_bt[k, 1, j0 : j0 + nb]
-                qb2 = quat_bt[k, 2, j0 : j0 + nb]
-                qb3 = quat_bt[k, 3, j0 : j0 + nb]
-                ob0 = omega_bt[k, 0, j0 : j0 + nb]
-                ob1 = omega_bt[k, 1, j0 : j0 + nb]
-                ob2 = omega_bt[k, 2, j0 : j0 + nb]
-                for jj in range(nb):
-                    b0, b1, b2, b3 = qb0[jj], qb1[jj], qb2[jj], qb3[jj]
-                    e0, e1, e2 = ob0[jj], ob1[jj], ob2[jj]
-                    # squared chord m = min(|q_a - q_b|^2, |q_a + q_b|^2) = min(c, 4 - c) for
-                    # unit quaternions: accurate in float32 for small angles, where
-                    # 1 - (float32 dot) would lose them (see _same_hemisphere)
-                    f0, f1, f2, f3 = p00 - b0, p01 - b1, p02 - b2, p03 - b3
-                    g0, g1, g2, g3 = p10 - b0, p11 - b1, p12 - b2, p13 - b3
-                    k0, k1, k2, k3 = p20 - b0, p21 - b1, p22 - b2, p23 - b3
-                    l0, l1, l2, l3 = p30 - b0, p31 - b1, p32 - b2, p33 - b3
-                    c0 = f0 * f0 + f1 * f1 + f2 * f2 + f3 * f3
-                    c1 = g0 * g0 + g1 * g1 + g2 * g2 + g3 * g3
-                    c2 = k0 * k0 + k1 * k1 + k2 * k2 + k3 * k3
-                    c3 = l0 * l0 + l1 * l1 + l2 * l2 + l3 * l3
-                    x0 = min(min(c0, four - c0), two)
-                    x1 = min(min(c1, four - c1), two)
-                    x2 = min(min(c2, four - c2), two)
-                    x3 = min(min(c3, four - c3), two)
-                    u0, u1, u2 = o00 - e0, o01 - e1, o02 - e2
-                    v0, v1, v2 = o10 - e0, o11 - e1, o12 - e2
-                    s0, s1, s2 = o20 - e0, o21 - e1, o22 - e2
-                    r0, r1, r2 = o30 - e0, o31 - e1, o32 - e2
-                    acc0[jj] += wk * _acos2_poly(x0, c) + (u0 * u0 + u1 * u1 + u2 * u2)
-                    acc1[jj] += wk * _acos2_poly(x1, c) + (v0 * v0 + v1 * v1 + v2 * v2)
-                    acc2[jj] += wk * _acos2_poly(x2, c) + (s0 * s0 + s1 * s1 + s2 * s2)
-                    acc3[jj] += wk * _acos2_poly(x3, c) + (r0 * r0 + r1 * r1 + r2 * r2)
+            _tile4(f, i0, i1, i2, i3, j0, nb, acc)
             out[i0, j0 : j0 + nb] = acc0[:nb]
             if i0 + 1 < n:
                 out[i0 + 1, j0 : j0 + nb] = acc1[:nb]
@@ -345,7 +339,7 @@ def _numba_kernels() -> tuple[Callable[..., None], Callable[..., None]] | None:
     Compiled lazily on first call of each dtype; ``cache=True`` keeps the machine code in
     ``stimuli/__pycache__`` so later processes load it in well under a second.
     """
-    global prange, _acos2_poly, _chord2_poly
+    global prange, _acos2_poly, _chord2_poly, _tile4
     try:
         import numba
     except ImportError:  # pragma: no cover - exercised only where numba is absent
@@ -354,9 +348,21 @@ def _numba_kernels() -> tuple[Callable[..., None], Callable[..., None]] | None:
     prange = numba.prange
     _acos2_poly = numba.njit(inline="always", fastmath=True, cache=True)(_acos2_poly_py)
     _chord2_poly = numba.njit(inline="always", cache=True)(_chord2_poly_py)
+    _tile4 = numba.njit(inline="always", fastmath=True, cache=True)(_tile4_py)
     poly = numba.njit(parallel=True, fastmath=True, cache=True)(_poly_kernel_py)
     chord = numba.njit(parallel=True, cache=True)(_chord_kernel_py)
     return poly, chord
+
+
+def numba_tile4() -> Callable[..., None]:
+    """The jitted float32 4-row tile of the float32 kernel (``_tile4_py``, inlined where it is
+    called), for other numba kernels (:mod:`stimuli.library_kernels`): the same float32 values.
+
+    Raises ImportError without numba."""
+    if _numba_kernels() is None:  # pragma: no cover - exercised only where numba is absent
+        raise ImportError("numba is not importable: the float32 tile needs it")
+    tile: Callable[..., None] = _tile4
+    return tile
 
 
 def have_numba() -> bool:
