@@ -80,9 +80,29 @@ def database_url(pg: bool, tmp: Path) -> Iterator[str]:
         yield f"{server}/load"
 
 
+def process_tree_cpu_s(pid: int) -> float:
+    """CPU time [s] (user + system) used so far by process ``pid`` and its live descendants
+    (Linux ``/proc``; 0 for a process that is gone)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    total = 0.0
+    pending = [pid]
+    while pending:
+        current = pending.pop()
+        try:
+            fields = Path(f"/proc/{current}/stat").read_text().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / tick
+            for task in Path(f"/proc/{current}/task").iterdir():
+                pending += [int(c) for c in (task / "children").read_text().split()]
+        except (OSError, ValueError, IndexError):
+            continue
+    return total
+
+
 @contextmanager
-def study_server(settings: Settings, workers: int, log: Path) -> Iterator[str]:
-    """``transition-study run`` on a free loopback port; yields its base URL."""
+def study_server(
+    settings: Settings, workers: int, log: Path
+) -> Iterator[tuple[str, subprocess.Popen[bytes]]]:
+    """``transition-study run`` on a free loopback port; yields its base URL and process."""
     port = _free_port()
     env = {
         **os.environ,
@@ -110,7 +130,7 @@ def study_server(settings: Settings, workers: int, log: Path) -> Iterator[str]:
             if time.monotonic() > deadline:
                 raise SystemExit("the server did not come up in 900 s")
             time.sleep(0.2)
-        yield url
+        yield url, process
     finally:
         process.send_signal(signal.SIGINT)
         try:
@@ -204,12 +224,22 @@ def main(argv: list[str] | None = None) -> int:
                 environment="test",
             )
             log = tmp / "server.log"
-            with study_server(settings, args.workers, log) as url:
+            with study_server(settings, args.workers, log) as (url, server):
                 recorder = Recorder()
+                server_cpu = process_tree_cpu_s(server.pid)
+                client_cpu = time.process_time()
                 started = time.perf_counter()
                 outcomes = asyncio.run(drive(args, url, recorder))
                 wall = time.perf_counter() - started
+                server_cpu = process_tree_cpu_s(server.pid) - server_cpu
+                client_cpu = time.process_time() - client_cpu
             figures = report(args, recorder, outcomes, wall)
+            per_request = 1000 / max(recorder.requests, 1)
+            print(
+                f"CPU per request [ms]: server {server_cpu * per_request:.2f}, "
+                f"load client {client_cpu * per_request:.2f} (of {os.cpu_count()} cores: "
+                f"server {server_cpu / wall:.2f}, client {client_cpu / wall:.2f} cores busy)"
+            )
             check = check_database(settings, outcomes, STUDY)
             print(
                 f"group sizes: {dict(sorted(check.group_sizes.items()))}; database check: "

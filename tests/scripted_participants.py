@@ -1,6 +1,8 @@
 """Scripted participants on an asyncio HTTP client, walking the whole study as the pages do.
 
-One coroutine per participant, so hundreds need no threads. Each follows the request sequence
+One coroutine per participant, so hundreds need no threads; the client is aiohttp (its C
+HTTP parser costs the load generator about 0.3 ms of CPU a request on this machine, httpx
+about 4 ms, which on two cores left the server too little of the machine to measure). Each follows the request sequence
 of a browser with ``app/static/js/study.js``: the link (its consent page; consenting there
 enrols), every page GET (redirects followed one by one), the form POSTs with the page's
 participant id, on the first clip page the session's clip JSON (cached afterwards, as the
@@ -19,6 +21,7 @@ Used by ``benchmarks/load_study.py`` and by the concurrency regression tests;
 from __future__ import annotations
 
 import asyncio
+import json
 import random
 import re
 import threading
@@ -29,7 +32,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
-import httpx
+import aiohttp
 from sqlalchemy import func, select
 
 from app.security import read_token, token_cookie
@@ -91,11 +94,23 @@ class Outcome:
     playback_ids: list[int] = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class Answer:
+    """A response as the participant saw it: status, headers and the whole body."""
+
+    status_code: int
+    headers: Any  # multidict.CIMultiDictProxy[str]: case-insensitive
+    text: str
+
+    def json(self) -> Any:
+        return json.loads(self.text)
+
+
 @dataclass
 class ScriptedParticipant:
     """One participant on its own client (its own cookie jar, like a browser profile)."""
 
-    client: httpx.AsyncClient
+    client: aiohttp.ClientSession
     label: str
     recorder: Recorder
     study_id: str = "demo"
@@ -116,17 +131,20 @@ class ScriptedParticipant:
         kind: str,
         expect: tuple[int, ...],
         **kwargs: Any,
-    ) -> httpx.Response:
+    ) -> Answer:
         """One request with the pages' retry rules; FlowError on an unexpected answer."""
         delay_s = 0.25
         for attempt in range(1, MAX_ATTEMPTS + 1):
             started = time.perf_counter()
             try:
-                resp = await self.client.request(method, url, **kwargs)
-            except httpx.TimeoutException:
+                async with self.client.request(
+                    method, url, allow_redirects=False, **kwargs
+                ) as raw:
+                    resp = Answer(raw.status, raw.headers, await raw.text())
+            except TimeoutError:
                 self.recorder.record(kind, time.perf_counter() - started, None, "timeout")
                 error = "timeout"
-            except httpx.TransportError as exc:
+            except aiohttp.ClientError as exc:
                 name = f"transport {type(exc).__name__}"
                 self.recorder.record(kind, time.perf_counter() - started, None, name)
                 error = name
@@ -212,7 +230,7 @@ class ScriptedParticipant:
             resp = await self.request(
                 "POST", start, kind="POST consent", expect=(303,), data={"agree": "yes"}
             )
-        outcome.token = self.client.cookies.get(token_cookie(self.study_id))
+        outcome.token = _cookie(self.client, token_cookie(self.study_id))
         url = resp.headers["location"]
         for asset in STATIC_ASSETS:
             await self.request("GET", asset, kind="GET static", expect=(200,))
@@ -282,7 +300,14 @@ def _iso(epoch_s: float) -> str:
     return datetime.fromtimestamp(epoch_s, UTC).isoformat(timespec="milliseconds")
 
 
-def _retry_after_s(resp: httpx.Response) -> float:
+def _cookie(client: aiohttp.ClientSession, name: str) -> str | None:
+    for cookie in client.cookie_jar:
+        if cookie.key == name:
+            return str(cookie.value)
+    return None
+
+
+def _retry_after_s(resp: Answer) -> float:
     try:
         value = float(resp.headers.get("retry-after", "1"))
     except ValueError:
@@ -290,12 +315,17 @@ def _retry_after_s(resp: httpx.Response) -> float:
     return min(max(value, 0.05), MAX_RETRY_AFTER_S)
 
 
-def new_client(base_url: str, timeout_s: float) -> httpx.AsyncClient:
-    """A browser-like client: its own cookies, a few keep-alive connections, dropped after
-    2 s idle (well before the server's keep-alive timeout, so a request never goes out on a
-    connection the server is closing; browsers retry those by themselves, httpx does not)."""
-    limits = httpx.Limits(max_connections=6, max_keepalive_connections=6, keepalive_expiry=2.0)
-    return httpx.AsyncClient(base_url=base_url, timeout=timeout_s, limits=limits)
+def new_client(base_url: str, timeout_s: float) -> aiohttp.ClientSession:
+    """A browser-like client: its own cookies (also for the 127.0.0.1 host, which aiohttp's
+    default jar refuses), at most 6 keep-alive connections like a browser per host, dropped
+    after 2 s idle (well before the server's keep-alive timeout, so a request never goes out on
+    a connection the server is closing)."""
+    return aiohttp.ClientSession(
+        base_url=base_url,
+        timeout=aiohttp.ClientTimeout(total=timeout_s),
+        connector=aiohttp.TCPConnector(limit=6, keepalive_timeout=2.0),
+        cookie_jar=aiohttp.CookieJar(unsafe=True),
+    )
 
 
 async def run_participants(

@@ -8,7 +8,7 @@ from datetime import datetime, timedelta
 from sqlalchemy import update
 from sqlalchemy.orm import Session
 
-from app.storage.models import Participant, utcnow
+from app.storage.models import Participant, table_of, utcnow
 from app.study.study_file import StudyConfig
 
 # A page view records activity only when the last record is older than this (or than a
@@ -29,7 +29,9 @@ def touch(session: Session, participant: Participant) -> None:
     A blind ``UPDATE`` of the one column in the caller's write transaction: ``participant``
     may come from an earlier read-only session."""
     now = utcnow()
-    session.execute(
-        update(Participant).where(Participant.id == participant.id).values(last_seen_at=now)
+    session.connection().execute(
+        update(table_of(Participant))
+        .where(table_of(Participant).c.id == participant.id)
+        .values(last_seen_at=now)
     )
     participant.last_seen_at = now

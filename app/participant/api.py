@@ -24,7 +24,7 @@ from app.participant.play_starts import record_play_start
 from app.participant.responses import save_responses
 from app.participant.session_clips import record_playback, visible_stimulus
 from app.storage.models import Participant
-from app.study.catalog import get_study
+from app.study.catalog import study_definition
 from app.study.flow import At
 
 router = APIRouter(prefix="/api", tags=["api"])
@@ -52,7 +52,7 @@ def read_clip(clip_id: str, token: ApiTokenDep, db: DatabaseDep, settings: Setti
     """
     with db.reading() as session:
         participant = load_participant(session, settings, token, lock=False)
-        _, config = get_study(session, participant.study_id)
+        config = study_definition(session, participant.study_id)
         stimulus = visible_stimulus(session, participant, config, clip_id)
     path = settings.stimuli_dir / participant.study_id / stimulus.file_name
     try:
@@ -87,7 +87,7 @@ def submit_responses(
     with db.writing() as session:
         participant = load_participant(session, settings, token, lock=True)
         _same_participant(participant, body.participant_id)
-        _, config = get_study(session, participant.study_id)
+        config = study_definition(session, participant.study_id)
         study_id = participant.study_id
 
         def next_url(at: At) -> str:
@@ -118,7 +118,7 @@ def submit_playback(
     with db.writing() as session:
         participant = load_participant(session, settings, token, lock=True)
         _same_participant(participant, body.participant_id)
-        _, config = get_study(session, participant.study_id)
+        config = study_definition(session, participant.study_id)
         status, out = record_playback(session, participant, config, body, key=key)
     return JSONResponse(out, status_code=status)
 
@@ -136,6 +136,6 @@ def submit_play_start(
     with db.writing() as session:
         participant = load_participant(session, settings, token, lock=True)
         _same_participant(participant, body.participant_id)
-        _, config = get_study(session, participant.study_id)
+        config = study_definition(session, participant.study_id)
         status, out = record_play_start(session, participant, config, body, key=key)
     return JSONResponse(out, status_code=status)

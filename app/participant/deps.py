@@ -15,7 +15,6 @@ from collections.abc import Iterator
 from typing import Annotated
 
 from fastapi import Depends, Request
-from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.errors import ConflictError, ForbiddenError, NotFoundError
@@ -31,14 +30,15 @@ from app.security import (
 from app.settings import Settings
 from app.storage.db import Database
 from app.storage.models import Participant, utcnow
-from app.study.catalog import get_study
+from app.study.catalog import study_definition
 
 TOKEN_HEADER = "x-participant-token"
 PARTICIPANT_HEADER = "x-participant-id"
 
 
-def get_app_settings(request: Request) -> Settings:
-    """The settings the app was created with."""
+async def get_app_settings(request: Request) -> Settings:
+    """The settings the app was created with (async: FastAPI runs a sync dependency in the
+    thread pool, a hand-off for nothing)."""
     settings: Settings = request.app.state.settings
     return settings
 
@@ -67,7 +67,7 @@ def _cookie_tokens(request: Request) -> list[str]:
     return [v for k, v in request.cookies.items() if k.startswith(prefix)]
 
 
-def get_database(request: Request) -> Database:
+async def get_database(request: Request) -> Database:
     """The app's :class:`~app.storage.db.Database` (no I/O: safe on the event loop)."""
     database: Database = request.app.state.database
     return database
@@ -146,8 +146,9 @@ def load_participant(
 ) -> Participant:
     """The participant behind ``token``; with ``lock`` its row is locked (PostgreSQL) for
     the rest of the caller's write transaction."""
-    query = select(Participant).where(Participant.id == token.participant_id)
-    participant = session.scalars(query.with_for_update() if lock else query).one_or_none()
+    participant = session.get(
+        Participant, token.participant_id, with_for_update=True if lock else None
+    )
     if participant is None:
         raise NotFoundError(
             f"participant {token.participant_id!r} is unknown", slug="unknown-participant"
@@ -159,7 +160,7 @@ def load_participant(
             "other browser, or open your study link again here to continue here",
             slug="session-moved",
         )
-    _, config = get_study(session, participant.study_id)
+    config = study_definition(session, participant.study_id)
     if is_abandoned(participant, config, utcnow()):
         raise session_expired(config)
     return participant

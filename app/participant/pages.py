@@ -47,7 +47,7 @@ from app.security import make_token, read_token, token_cookie
 from app.settings import Settings
 from app.storage.db import Database
 from app.storage.models import Participant, utcnow
-from app.study.catalog import get_study
+from app.study.catalog import study_definition
 from app.study.exits import exit_offer
 from app.study.flow import CLIP_STEPS, QUESTION_STEPS, At, Step, flow_places, parse_at
 from app.study.study_file import StudyConfig
@@ -112,7 +112,7 @@ def _arrive(
 ) -> Response:
     recruitment = recruitment_from_query(request.query_params)
     with db.reading() as session:
-        _, config = get_study(session, study_id)
+        config = study_definition(session, study_id)
     request.app.state.contacts[config.id] = config.contact
     raw = raw_token(request, study_id)
     token = read_token(settings, raw) if raw else None
@@ -180,7 +180,7 @@ def show_withdraw(
     with db.reading() as session:
         participant = load_participant(session, settings, token, lock=False)
         require_study(participant, study_id)
-        _, config = get_study(session, study_id)
+        config = study_definition(session, study_id)
     if participant.status != "in_progress":
         return _see_other(_step_url(request, study_id, current_at(participant)))
     return _render(request, "participant/withdraw.html", config, participant=participant)
@@ -226,7 +226,7 @@ def show_step(
     with db.reading() as session:
         participant = load_participant(session, settings, token, lock=False)
         require_study(participant, study_id)
-        _, config = get_study(session, study_id)
+        config = study_definition(session, study_id)
         current = current_at(participant)
         if at != current:
             return _see_other(_step_url(request, study_id, current))
@@ -329,7 +329,7 @@ def submit_step(
         participant = load_participant(session, settings, token, lock=True)
         require_study(participant, study_id)
         check_page_participant(participant, form.get("participant_id"))
-        _, config = get_study(session, study_id)
+        config = study_definition(session, study_id)
         request.app.state.contacts[config.id] = config.contact
         if at != current_at(participant):
             # double submit, back button or a second tab: nothing changes

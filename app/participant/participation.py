@@ -10,10 +10,11 @@ from collections.abc import Mapping
 from datetime import datetime, timedelta
 from typing import Any
 
+from sqlalchemy import insert
 from sqlalchemy.orm import Session
 
 from app.errors import ConflictError, ForbiddenError, InvalidResponseError
-from app.storage.models import Participant, ScreeningAnswer, utcnow
+from app.storage.models import Participant, ScreeningAnswer, table_of, utcnow
 from app.study.exits import SCREENING_REASON
 from app.study.flow import (
     At,
@@ -109,20 +110,22 @@ def submit_screening(
             "please answer every screening question", errors=errors, slug="invalid-screening"
         )
     now = utcnow()
-    reasons = []
+    reasons, rows = [], []
     for q in config.screening:
         excludes = answers[q.id] in q.exclude_if
         if excludes:
             reasons.append(f"{q.id}={answers[q.id]}")
-        session.add(
-            ScreeningAnswer(
-                participant_id=participant.id,
-                question_id=q.id,
-                answer=answers[q.id],
-                excludes=excludes,
-                answered_at=now,
-            )
+        rows.append(
+            {
+                "participant_id": participant.id,
+                "question_id": q.id,
+                "answer": answers[q.id],
+                "excludes": excludes,
+                "answered_at": now,
+            }
         )
+    if rows:
+        session.connection().execute(insert(table_of(ScreeningAnswer)), rows)
     if reasons:
         participant.status = "excluded"
         participant.excluded_at = now

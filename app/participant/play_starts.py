@@ -12,16 +12,18 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any
 
+from sqlalchemy import insert
 from sqlalchemy.orm import Session
 
 from app.errors import ConflictError
 from app.participant.api_models import PlayStartIn
 from app.participant.idempotency import remember, replay, request_digest
 from app.participant.session_clips import clip_state, current_clip
-from app.storage.models import Participant, PlayStart, utcnow
+from app.storage.models import Participant, PlayStart, table_of, utcnow
 from app.study.study_file import StudyConfig
 
 PLAY_START_ENDPOINT = "playback-start"
+_INSERT = insert(table_of(PlayStart)).returning(table_of(PlayStart).c.id)
 
 
 def record_play_start(
@@ -52,18 +54,24 @@ def record_play_start(
             slug="replays-not-allowed",
         )
     now = now or utcnow()
-    start = PlayStart(
-        participant_id=participant.id,
-        stimulus_id=stimulus.id,
-        step=at.key,
-        after_reload=not config.replays_allowed and state.interrupted,
-        client_started_at=body.started_at,
-        received_at=now,
+    after_reload = not config.replays_allowed and state.interrupted
+    start_id = (
+        session.connection()
+        .execute(
+            _INSERT,
+            {
+                "participant_id": participant.id,
+                "stimulus_id": stimulus.id,
+                "step": at.key,
+                "after_reload": after_reload,
+                "client_started_at": body.started_at,
+                "received_at": now,
+            },
+        )
+        .scalar_one()
     )
-    session.add(start)
     participant.last_seen_at = now
-    session.flush()
-    result = {"play_start_id": start.id, "after_reload": start.after_reload}
+    result = {"play_start_id": start_id, "after_reload": after_reload}
     if key is not None:
         remember(session, participant.id, PLAY_START_ENDPOINT, key, digest, 201, result)
     session.commit()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from sqlalchemy import insert
 from sqlalchemy.orm import Session
 
 from app.errors import ConflictError, InvalidResponseError, NotFoundError
@@ -13,11 +14,12 @@ from app.participant.idempotency import remember, replay, request_digest
 from app.participant.participation import advance, current_at
 from app.participant.session_clips import stimulus_for_step
 from app.participant.target import close_when_target_reached
-from app.storage.models import Participant, Response, utcnow
+from app.storage.models import Participant, Response, table_of, utcnow
 from app.study.flow import POSITION, QUESTION_STEPS, At, Step, parse_at
 from app.study.study_file import Item, StudyConfig
 
 RESPONSES_ENDPOINT = "responses"
+_INSERT = insert(table_of(Response))
 
 
 def items_for(config: StudyConfig, step: Step) -> list[Item]:
@@ -101,27 +103,29 @@ def save_responses(
         clip_step = Step.clip_1 if position == 1 else Step.clip_2
         stimulus_id = stimulus_for_step(session, participant, config, At(clip_step, at.block)).id
     shown_ms = max(0, int((now - participant.step_entered_at).total_seconds() * 1000))
-    stored = []
+    rows, stored = [], []
     for answer in answers:
         item = items[answer.item_id]
-        session.add(
-            Response(
-                participant_id=participant.id,
-                step=at.key,
-                item_id=item.id,
-                item_kind=item.kind,
-                position=position,
-                stimulus_id=stimulus_id,
-                rating=coded_rating(item, answer.rating_raw, participant.order),
-                rating_raw=answer.rating_raw,
-                rt_ms=answer.rt_ms if answer.rt_ms is not None else shown_ms,
-                idempotency_key=key,
-                answered_at=now,
-            )
+        rows.append(
+            {
+                "participant_id": participant.id,
+                "step": at.key,
+                "item_id": item.id,
+                "item_kind": item.kind,
+                "position": position,
+                "stimulus_id": stimulus_id,
+                "rating": coded_rating(item, answer.rating_raw, participant.order),
+                "rating_raw": answer.rating_raw,
+                "rt_ms": answer.rt_ms if answer.rt_ms is not None else shown_ms,
+                "idempotency_key": key,
+                "answered_at": now,
+            }
         )
         stored.append(
             {"item_id": item.id, "rating_raw": answer.rating_raw, "answered_at": _iso(now)}
         )
+    if rows:
+        session.connection().execute(_INSERT, rows)
     following = advance(participant, now=now, n_blocks=len(config.pair_ids))
     if following.step is Step.done and not participant.pilot:
         close_when_target_reached(session, participant.study_id, config)

@@ -8,15 +8,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import func, select
+from sqlalchemy import bindparam, func, insert, select, true
 from sqlalchemy.orm import Session
 
 from app.errors import ConflictError, InvalidResponseError, NotFoundError
 from app.participant.api_models import PlaybackIn
 from app.participant.idempotency import remember, replay, request_digest
 from app.participant.participation import advance, current_at
-from app.storage.models import Participant, Playback, PlayStart, Stimulus, utcnow
-from app.study.catalog import stimulus_by_name
+from app.storage.models import Participant, Playback, PlayStart, table_of, utcnow
+from app.study.catalog import Clip, clip_by_id, stimulus_by_name
 from app.study.flow import (
     CLIP_STEPS,
     FLOW,
@@ -45,7 +45,7 @@ def clip_name_at(config: StudyConfig, participant: Participant, at: At) -> str:
 
 def stimulus_for_step(
     session: Session, participant: Participant, config: StudyConfig, at: At
-) -> Stimulus:
+) -> Clip:
     """The clip a participant watches at clip place ``at``."""
     return stimulus_by_name(session, participant.study_id, clip_name_at(config, participant, at))
 
@@ -55,7 +55,7 @@ def session_clip_places(config: StudyConfig) -> list[At]:
     return clip_places(len(config.pair_ids))
 
 
-def step_of_stimulus(participant: Participant, config: StudyConfig, stimulus: Stimulus) -> At:
+def step_of_stimulus(participant: Participant, config: StudyConfig, stimulus: Clip) -> At:
     """The clip place at which ``participant`` is shown ``stimulus``."""
     for at in session_clip_places(config):
         if clip_name_at(config, participant, at) == stimulus.name:
@@ -77,11 +77,11 @@ def _reached_preload(participant: Participant) -> bool:
 
 def visible_stimulus(
     session: Session, participant: Participant, config: StudyConfig, clip_id: str
-) -> Stimulus:
+) -> Clip:
     """The clip ``clip_id`` if it belongs to this session and the first clip step is reached."""
-    stimulus = session.get(Stimulus, clip_id)
+    stimulus = clip_by_id(session, participant.study_id, clip_id)
     missing = NotFoundError(f"there is no clip {clip_id!r} for this session", slug="unknown-clip")
-    if stimulus is None or stimulus.study_id != participant.study_id:
+    if stimulus is None:
         raise missing
     step_of_stimulus(participant, config, stimulus)  # part of this participant's flow, or 404
     if not _reached_preload(participant):
@@ -91,7 +91,7 @@ def visible_stimulus(
 
 def current_clip(
     session: Session, participant: Participant, config: StudyConfig, clip_id: str
-) -> tuple[At, Stimulus]:
+) -> tuple[At, Clip]:
     """The current clip place and its clip ``clip_id``; 409 ``wrong-step`` for another clip."""
     at = current_at(participant)
     stimulus = visible_stimulus(session, participant, config, clip_id)
@@ -110,17 +110,35 @@ def session_clip_ids(session: Session, participant: Participant, config: StudyCo
     ]
 
 
+_playbacks = table_of(Playback)
+_starts = table_of(PlayStart)
+_COMPLETE = (
+    _playbacks.c.participant_id == bindparam("participant_id"),
+    _playbacks.c.step == bindparam("step"),
+    _playbacks.c.complete == true(),
+)
+_MY_STARTS = (
+    _starts.c.participant_id == bindparam("participant_id"),
+    _starts.c.step == bindparam("step"),
+)
+_COMPLETIONS = select(func.count()).select_from(_playbacks).where(*_COMPLETE)
+_CLIP_STATE = select(
+    select(func.count()).select_from(_starts).where(*_MY_STARTS).scalar_subquery(),
+    select(func.count())
+    .select_from(_starts)
+    .where(*_MY_STARTS, _starts.c.after_reload == true())
+    .scalar_subquery(),
+    _COMPLETIONS.scalar_subquery(),
+)
+_INSERT_PLAYBACK = insert(_playbacks).returning(_playbacks.c.id)
+
+
 def complete_playbacks(session: Session, participant: Participant, at: At) -> int:
     """Complete playthroughs recorded at place ``at``."""
-    return len(
-        session.scalars(
-            select(Playback.id).where(
-                Playback.participant_id == participant.id,
-                Playback.step == at.key,
-                Playback.complete.is_(True),
-            )
-        ).all()
+    found = session.connection().execute(
+        _COMPLETIONS, {"participant_id": participant.id, "step": at.key}
     )
+    return int(found.scalar_one())
 
 
 @dataclass(frozen=True, slots=True)
@@ -142,25 +160,16 @@ class ClipState:
 def clip_state(
     session: Session, participant: Participant, config: StudyConfig, at: At
 ) -> ClipState:
-    """The starts and complete playthroughs at clip place ``at`` and what follows from them."""
-    starts = list(
-        session.scalars(
-            select(PlayStart.after_reload).where(
-                PlayStart.participant_id == participant.id, PlayStart.step == at.key
-            )
-        )
+    """The starts and complete playthroughs at clip place ``at`` and what follows from them
+    (one query)."""
+    n_starts, n_rewatch, completions = (
+        session.connection()
+        .execute(_CLIP_STATE, {"participant_id": participant.id, "step": at.key})
+        .one()
     )
-    completions = int(
-        session.scalar(
-            select(func.count(Playback.id)).where(
-                Playback.participant_id == participant.id,
-                Playback.step == at.key,
-                Playback.complete.is_(True),
-            )
-        )
-        or 0
-    )
-    rewatch_used = any(starts)
+    starts = int(n_starts)
+    completions = int(completions)
+    rewatch_used = n_rewatch > 0
     if config.replays_allowed:
         can_play, can_continue = True, completions > 0
     elif completions > 0:
@@ -169,7 +178,7 @@ def clip_state(
         can_play, can_continue = True, False
     else:  # started, interrupted, and no more plays: it counts as seen
         can_play, can_continue = False, True
-    return ClipState(len(starts), completions, rewatch_used, can_play, can_continue)
+    return ClipState(starts, completions, rewatch_used, can_play, can_continue)
 
 
 def submit_clip(session: Session, participant: Participant, config: StudyConfig) -> None:
@@ -219,24 +228,31 @@ def record_playback(
     complete = (
         body.frames_drawn > 0 and body.frames_drawn + body.frames_dropped >= stimulus.n_frames
     )
-    playback = Playback(
-        participant_id=participant.id,
-        stimulus_id=stimulus.id,
-        step=at.key,
-        frames_drawn=body.frames_drawn,
-        frames_dropped=body.frames_dropped,
-        complete=complete,
-        started_at=body.started_at,
-        ended_at=body.ended_at,
-        user_agent=body.user_agent,
-        screen=body.screen.model_dump(),
-        idempotency_key=key or "",
+    now = utcnow()
+    playback_id = (
+        session.connection()
+        .execute(
+            _INSERT_PLAYBACK,
+            {
+                "participant_id": participant.id,
+                "stimulus_id": stimulus.id,
+                "step": at.key,
+                "frames_drawn": body.frames_drawn,
+                "frames_dropped": body.frames_dropped,
+                "complete": complete,
+                "started_at": body.started_at,
+                "ended_at": body.ended_at,
+                "user_agent": body.user_agent,
+                "screen": body.screen.model_dump(),
+                "idempotency_key": key or "",
+                "received_at": now,
+            },
+        )
+        .scalar_one()
     )
-    session.add(playback)
-    participant.last_seen_at = utcnow()
-    session.flush()
+    participant.last_seen_at = now
     result = {
-        "playback_id": playback.id,
+        "playback_id": playback_id,
         "complete": complete,
         "can_continue": complete or already > 0,
     }

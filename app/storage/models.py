@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 from datetime import UTC, datetime
-from typing import Any
+from typing import Any, cast
 
 from sqlalchemy import (
     JSON,
@@ -16,6 +16,7 @@ from sqlalchemy import (
     ForeignKey,
     Integer,
     String,
+    Table,
     Text,
     UniqueConstraint,
     event,
@@ -27,6 +28,12 @@ from sqlalchemy.orm import Mapped, mapped_column
 from sqlalchemy.types import TypeDecorator
 
 from app.storage.db import Base
+
+
+def table_of(model: type[Base]) -> Table:
+    """The table of ``model``, for Core statements (a tenth of the ORM's cost per statement:
+    the participant pages' hot path uses them)."""
+    return cast(Table, model.__table__)
 
 
 def utcnow() -> datetime:
