@@ -9,7 +9,6 @@ from pathlib import Path
 from anyio import to_thread
 from fastapi import Depends, FastAPI, Request
 from fastapi.responses import JSONResponse
-from fastapi.staticfiles import StaticFiles
 from jinja2 import Environment, FileSystemLoader, select_autoescape
 
 from app.errors import BodySizeLimit, install_error_handlers
@@ -26,6 +25,7 @@ from app.experimenter.audit_trail import AuditTrail
 from app.experimenter.auth import current_experimenter, install_auth
 from app.participant import api
 from app.participant import pages as participant
+from app.participant.static_assets import CachedStaticFiles
 from app.security import SecurityHeaders
 from app.settings import Settings, get_settings
 from app.storage.db import Database
@@ -91,10 +91,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.add_middleware(AuditTrail)
     app.add_middleware(SecurityHeaders, hsts_seconds=settings.hsts_max_age_s)
-    app.mount("/static", StaticFiles(directory=PACKAGE_DIR / "static"), name="static")
+    app.mount("/static", CachedStaticFiles(directory=PACKAGE_DIR / "static"), name="static")
     _add_openapi_route(app, settings)
     install_openapi(app)
+    # FastAPI tries the routers in this order, each route at some cost: the participants'
+    # routes (nearly all requests, paths no other router has) come first
     app.include_router(api.router)
+    app.include_router(participant.router)
     app.include_router(study_form_pages.router)  # before /dashboard/studies/{study_id}
     app.include_router(accounts_pages.router)
     app.include_router(dashboard.router)
@@ -104,7 +107,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(study_data_pages.api)
     app.include_router(labelling.router)
     app.include_router(labelling.api)
-    app.include_router(participant.router)
     return app
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import hmac
 import secrets
@@ -29,8 +30,14 @@ def token_cookie(study_id: str) -> str:
     return f"{TOKEN_COOKIE}_{study_id}"
 
 
+@functools.lru_cache(maxsize=8)
+def _serializer_for(secret: str) -> URLSafeSerializer:
+    return URLSafeSerializer(secret, salt=_TOKEN_SALT)
+
+
 def _serializer(settings: Settings) -> URLSafeSerializer:
-    return URLSafeSerializer(settings.secret_key.get_secret_value(), salt=_TOKEN_SALT)
+    # one per secret: making one derives its signing key, every request would pay for that
+    return _serializer_for(settings.secret_key.get_secret_value())
 
 
 def new_nonce() -> str:

@@ -1,18 +1,18 @@
 """Scripted participants on an asyncio HTTP client, walking the whole study as the pages do.
 
-One coroutine per participant, so hundreds need no threads; the client is aiohttp (its C
-HTTP parser costs the load generator about 0.3 ms of CPU a request on this machine, httpx
-about 4 ms, which on two cores left the server too little of the machine to measure). Each follows the request sequence
-of a browser with ``app/static/js/study.js``: the link (its consent page; consenting there
-enrols), every page GET (redirects followed one by one), the form POSTs with the page's
-participant id, on the first clip page the session's clip JSON (cached afterwards, as the
-browser's HTTP cache does), per clip a play start (``POST /api/playback/start``) and one
+One coroutine per participant, so hundreds need no threads; the client is aiohttp (its C HTTP
+parser costs the load generator under 1 ms of CPU a request on this machine, httpx about 4 ms,
+which on two cores left the server too little of the machine to measure). Each follows the
+request sequence of a browser with ``app/static/js/study.js``: the link (its consent page;
+consenting there enrols), every page GET (redirects followed one by one), the form POSTs with
+the page's participant id, on the first clip page the session's clip JSON (cached afterwards,
+as the browser's HTTP cache does), per clip a play start (``POST /api/playback/start``) and one
 playback record (``POST /api/playback``, each with a fresh Idempotency-Key), the questionnaires
 as ``POST /api/responses`` with the page's key, and the completion page; API requests carry
 ``X-Participant-Id`` like study.js. Like the pages, a request answered 503 is retried after its
 ``Retry-After`` (same key), and network errors and other 5xx are retried with backoff. A link
-or consent request that timed out is sent again: the recruiter id resumes the session that
-the lost answer may have created (the server then issues this client a new token).
+or consent request that timed out is sent again: the recruiter id resumes the session that the
+lost answer may have created (the server then issues this client a new token).
 
 Used by ``benchmarks/load_study.py`` and by the concurrency regression tests;
 :func:`check_database` compares what the server acknowledged with what it stored.
@@ -137,9 +137,7 @@ class ScriptedParticipant:
         for attempt in range(1, MAX_ATTEMPTS + 1):
             started = time.perf_counter()
             try:
-                async with self.client.request(
-                    method, url, allow_redirects=False, **kwargs
-                ) as raw:
+                async with self.client.request(method, url, allow_redirects=False, **kwargs) as raw:
                     resp = Answer(raw.status, raw.headers, await raw.text())
             except TimeoutError:
                 self.recorder.record(kind, time.perf_counter() - started, None, "timeout")

@@ -41,6 +41,14 @@ def register(subparsers: Any) -> None:
             "PostgreSQL: each process holds TS_THREAD_POOL_SIZE + 4 database connections"
         ),
     )
+    parser.add_argument(
+        "--access-log",
+        action="store_true",
+        help=(
+            "log every request to standard output (off by default: a line per request costs "
+            "the server about a tenth of its time; the reverse proxy in front logs them)"
+        ),
+    )
     parser.set_defaults(handler=run)
 
 
@@ -162,6 +170,11 @@ def run(args: argparse.Namespace) -> int:
         port=args.port,
         proxy_headers=False,
         server_header=False,
+        access_log=args.access_log,
+        # asyncio's own loop, even where uvloop is installed: with participant requests handled
+        # on the loop (SQLite), uvloop served kept-alive connections first and left new ones
+        # waiting up to 30 s under 300 participants at once (asyncio: at most 3.7 s)
+        loop="asyncio",
         workers=args.workers,
         backlog=4096,  # hundreds of participants may open the link in the same second
         timeout_keep_alive=30,  # s; longer than browsers and proxies keep idle connections

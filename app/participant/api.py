@@ -18,8 +18,15 @@ from app.participant.api_models import (
     ResponsesIn,
     ResponsesOut,
 )
-from app.participant.deps import ApiTokenDep, DatabaseDep, SettingsDep, load_participant
+from app.participant.deps import (
+    ApiTokenDep,
+    DatabaseDep,
+    SettingsDep,
+    database_work,
+    load_participant,
+)
 from app.participant.idempotency import checked_key
+from app.participant.pages import step_url
 from app.participant.play_starts import record_play_start
 from app.participant.responses import save_responses
 from app.participant.session_clips import record_playback, visible_stimulus
@@ -44,6 +51,7 @@ def _same_participant(participant: Participant, claimed: str | None) -> None:
 
 
 @router.get("/clips/{clip_id}")
+@database_work
 def read_clip(clip_id: str, token: ApiTokenDep, db: DatabaseDep, settings: SettingsDep) -> Response:
     """The player clip JSON of a clip of this participant's session (from the first clip step).
 
@@ -69,6 +77,7 @@ def read_clip(clip_id: str, token: ApiTokenDep, db: DatabaseDep, settings: Setti
 
 
 @router.post("/responses", status_code=201, response_model=ResponsesOut)
+@database_work
 def submit_responses(
     body: ResponsesIn,
     request: Request,
@@ -91,7 +100,7 @@ def submit_responses(
         study_id = participant.study_id
 
         def next_url(at: At) -> str:
-            return str(request.url_for("show_step", study_id=study_id, step_name=at.key).path)
+            return step_url(request, study_id, at)
 
         status, out = save_responses(
             session,
@@ -106,6 +115,7 @@ def submit_responses(
 
 
 @router.post("/playback", status_code=201, response_model=PlaybackOut)
+@database_work
 def submit_playback(
     body: PlaybackIn,
     token: ApiTokenDep,
@@ -124,6 +134,7 @@ def submit_playback(
 
 
 @router.post("/playback/start", status_code=201, response_model=PlayStartOut)
+@database_work
 def submit_play_start(
     body: PlayStartIn,
     token: ApiTokenDep,

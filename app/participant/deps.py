@@ -11,8 +11,9 @@ left over from a session that another study link replaced in this browser is tol
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from typing import Annotated
+import functools
+from collections.abc import Awaitable, Callable, Iterator
+from typing import Annotated, ParamSpec, TypeVar
 
 from fastapi import Depends, Request
 from sqlalchemy.orm import Session
@@ -32,6 +33,8 @@ from app.storage.db import Database
 from app.storage.models import Participant, utcnow
 from app.study.catalog import study_definition
 
+P = ParamSpec("P")
+R = TypeVar("R")
 TOKEN_HEADER = "x-participant-token"
 PARTICIPANT_HEADER = "x-participant-id"
 
@@ -74,6 +77,19 @@ async def get_database(request: Request) -> Database:
 
 
 DatabaseDep = Annotated[Database, Depends(get_database)]
+
+
+def database_work(endpoint: Callable[P, R]) -> Callable[P, Awaitable[R]]:
+    """Make a route of a sync function that takes ``db: DatabaseDep``: FastAPI resolves its
+    parameters as before and the function runs through :meth:`Database.run` (on SQLite on the
+    event loop, on PostgreSQL in the thread pool)."""
+
+    @functools.wraps(endpoint)
+    async def route(*args: P.args, **kwargs: P.kwargs) -> R:
+        db: Database = kwargs["db"]  # type: ignore[assignment]
+        return await db.run(functools.partial(endpoint, *args, **kwargs))
+
+    return route
 
 
 def stale_tab(claimed: str) -> ConflictError:

@@ -7,6 +7,7 @@ import logging
 import random
 import secrets
 from typing import Annotated, Any
+from urllib.parse import quote
 
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
@@ -23,6 +24,7 @@ from app.participant.deps import (
     SettingsDep,
     TokenDep,
     check_page_participant,
+    database_work,
     load_participant,
     raw_token,
 )
@@ -67,8 +69,10 @@ async def form_fields(request: Request) -> dict[str, str]:
 FormDep = Annotated[dict[str, str], Depends(form_fields)]
 
 
-def _step_url(request: Request, study_id: str, at: At) -> str:
-    return str(request.url_for("show_step", study_id=study_id, step_name=at.key).path)
+def step_url(request: Request, study_id: str, at: At) -> str:
+    """The path of the page of place ``at`` (what ``url_for("show_step", ...)`` gives, without
+    its search through every route)."""
+    return f"{request.scope.get('root_path', '')}/s/{quote(study_id, safe='')}/{at.key}"
 
 
 def _see_other(url: str) -> RedirectResponse:
@@ -85,7 +89,7 @@ def _render(request: Request, template: str, config: StudyConfig, **context: Any
 
 @router.get("/", response_class=HTMLResponse)
 @router.head("/", response_class=HTMLResponse, include_in_schema=False)
-def show_index(request: Request) -> HTMLResponse:
+async def show_index(request: Request) -> HTMLResponse:
     """A short note for visitors without a study link (HEAD too, for uptime probes)."""
     html = request.app.state.templates.get_template("participant/index.html").render(
         request=request
@@ -135,7 +139,7 @@ def _arrive(
     participant = enrolment.participant
     if participant is None:  # a new arrival after all (the session went meanwhile)
         return _consent_page(request, config)
-    response = _see_other(_step_url(request, study_id, current_at(participant)))
+    response = _see_other(step_url(request, study_id, current_at(participant)))
     if enrolment.nonce is not None:
         response.set_cookie(
             token_cookie(study_id),
@@ -150,6 +154,7 @@ def _arrive(
 
 
 @router.get("/s/{study_id}/start")
+@database_work
 def start_study(
     study_id: str, request: Request, db: DatabaseDep, settings: SettingsDep
 ) -> Response:
@@ -159,6 +164,7 @@ def start_study(
 
 
 @router.post("/s/{study_id}/start")
+@database_work
 def consent_and_start(
     study_id: str, request: Request, form: FormDep, db: DatabaseDep, settings: SettingsDep
 ) -> Response:
@@ -173,6 +179,7 @@ def consent_and_start(
 
 
 @router.get("/s/{study_id}/withdraw", response_class=HTMLResponse)
+@database_work
 def show_withdraw(
     study_id: str, request: Request, token: TokenDep, db: DatabaseDep, settings: SettingsDep
 ) -> Response:
@@ -182,11 +189,12 @@ def show_withdraw(
         require_study(participant, study_id)
         config = study_definition(session, study_id)
     if participant.status != "in_progress":
-        return _see_other(_step_url(request, study_id, current_at(participant)))
+        return _see_other(step_url(request, study_id, current_at(participant)))
     return _render(request, "participant/withdraw.html", config, participant=participant)
 
 
 @router.post("/s/{study_id}/withdraw")
+@database_work
 def submit_withdraw(
     study_id: str,
     request: Request,
@@ -202,7 +210,7 @@ def submit_withdraw(
         check_page_participant(participant, form.get("participant_id"))
         if form.get("confirm") == "yes":
             withdraw(session, participant)
-    return _see_other(_step_url(request, study_id, current_at(participant)))
+    return _see_other(step_url(request, study_id, current_at(participant)))
 
 
 def _known_step(step_name: str) -> At:
@@ -213,6 +221,7 @@ def _known_step(step_name: str) -> At:
 
 
 @router.get("/s/{study_id}/{step_name}", response_class=HTMLResponse)
+@database_work
 def show_step(
     study_id: str,
     step_name: str,
@@ -229,7 +238,7 @@ def show_step(
         config = study_definition(session, study_id)
         current = current_at(participant)
         if at != current:
-            return _see_other(_step_url(request, study_id, current))
+            return _see_other(step_url(request, study_id, current))
         context = _context(session, participant, config, current)
     if needs_touch(participant, config, utcnow()):
         _record_activity(db, participant)
@@ -311,6 +320,7 @@ def _context(
 
 
 @router.post("/s/{study_id}/{step_name}")
+@database_work
 def submit_step(
     study_id: str,
     step_name: str,
@@ -333,7 +343,7 @@ def submit_step(
         request.app.state.contacts[config.id] = config.contact
         if at != current_at(participant):
             # double submit, back button or a second tab: nothing changes
-            return _see_other(_step_url(request, study_id, current_at(participant)))
+            return _see_other(step_url(request, study_id, current_at(participant)))
         if step is Step.consent:
             submit_consent(session, participant, agreed=form.get("agree") == "yes")
         elif step is Step.screening:
@@ -353,9 +363,9 @@ def submit_step(
                 step_name=at.key,
                 answers=answers,
                 key=key,
-                next_url_for=lambda s: _step_url(request, study_id, s),
+                next_url_for=lambda s: step_url(request, study_id, s),
             )
-    return _see_other(_step_url(request, study_id, current_at(participant)))
+    return _see_other(step_url(request, study_id, current_at(participant)))
 
 
 def _whole_number(value: str | None) -> int | None:

@@ -18,11 +18,12 @@ from __future__ import annotations
 
 import threading
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
+from anyio import to_thread
 from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import DeclarativeBase, Session, sessionmaker
@@ -30,6 +31,7 @@ from sqlalchemy.orm import DeclarativeBase, Session, sessionmaker
 from app.errors import ServiceBusyError
 from app.settings import Settings
 
+T = TypeVar("T")
 READ_ONLY = "ts_read_only"  # execution option: a SQLite transaction without the write lock
 POOL_MARGIN = 4  # connections beyond the thread pool (lifespan, event-loop work)
 
@@ -166,6 +168,18 @@ class Database:
         finally:
             if self.is_sqlite:
                 self._writer.release()
+
+    async def run(self, work: Callable[[], T]) -> T:
+        """Run ``work`` (its own short transactions, no awaiting inside) for a request.
+
+        SQLite: right here on the event loop. Its statements take microseconds and its
+        writers take turns anyway, and handing each request to a thread (the threads then
+        contending for the interpreter lock) cost more than the work itself: 2.4 ms of CPU a
+        participant request instead of 4 ms, measured with ``make load``. PostgreSQL: in the
+        thread pool, since its statements wait on the network and on row locks."""
+        if self.is_sqlite:
+            return work()
+        return await to_thread.run_sync(work)
 
     def dispose(self) -> None:
         self.engine.dispose()

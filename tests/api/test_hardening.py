@@ -304,11 +304,16 @@ def test_the_run_command_turns_off_uvicorns_own_proxy_headers(
         monkeypatch.setenv(name, value)
     get_settings.cache_clear()
     try:
-        args = type("Args", (), {"host": "127.0.0.1", "port": 0, "no_seed": True, "workers": 1})()
+        args = type(
+            "Args",
+            (),
+            {"host": "127.0.0.1", "port": 0, "no_seed": True, "workers": 1, "access_log": False},
+        )()
         assert run_command.run(args) == 0  # type: ignore[arg-type]
     finally:
         get_settings.cache_clear()
     assert seen["proxy_headers"] is False
+    assert seen["access_log"] is False  # one log line per request costs; --access-log has them
 
 
 def test_old_throttle_rows_expire(user: Settings) -> None:
