@@ -37,6 +37,12 @@ class CachedStaticFiles(StaticFiles):
         super().__init__(directory=directory)
         self._cache: dict[str, _Cached] = {}
         self._lock = threading.Lock()
+        # StaticFiles checks its directory on the first request, in the thread pool, and
+        # every request that arrives meanwhile does too: 500 first visitors at once queued
+        # 500 thread hand-offs. The same check, once, here.
+        if not os.path.isdir(directory):
+            raise RuntimeError(f"StaticFiles directory '{directory}' does not exist.")
+        self.config_checked = True
 
     async def get_response(self, path: str, scope: Scope) -> Response:
         if scope["method"] in ("GET", "HEAD"):

@@ -83,3 +83,11 @@ def test_nothing_outside_the_directory_and_large_files_stream(
     assert response.status_code == 200
     assert response.content == big.read_bytes()
     assert response.headers["accept-ranges"] == "bytes"  # StaticFiles' own response
+
+
+def test_the_directory_is_checked_once_when_made(tmp_path: Path) -> None:
+    # StaticFiles checks it on the first request, in the thread pool, once per request that
+    # arrives before that check finished (hundreds in a crowd); here it is done up front
+    assert _client(tmp_path).app.routes[0].app.config_checked  # type: ignore[attr-defined]
+    with pytest.raises(RuntimeError, match="does not exist"):
+        CachedStaticFiles(directory=tmp_path / "missing")
