@@ -1,6 +1,7 @@
 """JSON API used by the study pages: clip data for the player, answers, play starts and
 playback records.
-Each route is one thread-pool call holding one short transaction (read, or write)."""
+Each route is one call (:func:`~app.participant.deps.database_work`) holding one short
+transaction (read, or write)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """FastAPI dependencies: settings, the database, a DB session (experimenter pages), and the
 participant's token. Participant routes open their own short transactions
-(:class:`~app.storage.db.Database`) and load the participant inside them with
-:func:`load_participant`, so a transaction never spans two thread-pool calls.
+(:class:`~app.storage.db.Database`, run by :func:`database_work` on the event loop) and load
+the participant inside them with :func:`load_participant`, so a transaction never awaits.
 
 Browsers hold one token cookie per study (:func:`app.security.token_cookie`); scripted clients
 send the token in a header. Every study page carries the participant id it was made for
@@ -81,8 +81,8 @@ DatabaseDep = Annotated[Database, Depends(get_database)]
 
 def database_work(endpoint: Callable[P, R]) -> Callable[P, Awaitable[R]]:
     """Make a route of a sync function that takes ``db: DatabaseDep``: FastAPI resolves its
-    parameters as before and the function runs through :meth:`Database.run` (on SQLite on the
-    event loop, on PostgreSQL in the thread pool)."""
+    parameters as before and the function runs through :meth:`Database.run` (on the event
+    loop, without a thread hand-off)."""
 
     @functools.wraps(endpoint)
     async def route(*args: P.args, **kwargs: P.kwargs) -> R:

@@ -7,11 +7,12 @@ and then writes never fails on the lock upgrade), except read-only sessions
 URL alone; its connections get ``lock_timeout`` and ``statement_timeout``.
 
 The request handlers use :class:`Database`: :meth:`~Database.reading` for reads and
-:meth:`~Database.writing` for one short write transaction, each opened and finished inside
-one thread-pool call, so no transaction ever waits on the event loop or for a thread while it
-holds a lock. On SQLite the writers of a process queue in arrival order before
-``BEGIN IMMEDIATE`` (:class:`WriterQueue`: waiting threads sleep instead of polling the file
-lock), so the busy timeout only covers other processes (the CLI). Lock waits past the
+:meth:`~Database.writing` for one short write transaction, each opened and finished within
+one call that awaits nothing (participant requests: :meth:`Database.run`, on the event loop;
+experimenter pages: a thread-pool call), so no transaction ever waits on the event loop or for
+a thread while it holds a lock. On SQLite the writers of a process queue in arrival order
+before ``BEGIN IMMEDIATE`` (:class:`WriterQueue`: waiting threads sleep instead of polling the
+file lock), so the busy timeout only covers other processes (the CLI). Lock waits past the
 timeouts raise, and the app answers 503 with ``Retry-After`` (:mod:`app.errors`)."""
 
 from __future__ import annotations
@@ -23,7 +24,6 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TypeVar
 
-from anyio import to_thread
 from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import DeclarativeBase, Session, sessionmaker
@@ -170,16 +170,17 @@ class Database:
                 self._writer.release()
 
     async def run(self, work: Callable[[], T]) -> T:
-        """Run ``work`` (its own short transactions, no awaiting inside) for a request.
+        """Run ``work`` (its own short transactions, nothing awaited inside) for a request:
+        right here on the event loop.
 
-        SQLite: right here on the event loop. Its statements take microseconds and its
-        writers take turns anyway, and handing each request to a thread (the threads then
-        contending for the interpreter lock) cost more than the work itself: 2.4 ms of CPU a
-        participant request instead of 4 ms, measured with ``make load``. PostgreSQL: in the
-        thread pool, since its statements wait on the network and on row locks."""
-        if self.is_sqlite:
-            return work()
-        return await to_thread.run_sync(work)
+        A participant request's statements take microseconds (SQLite) or a loopback round
+        trip (PostgreSQL), and handing each request to a thread, the threads then contending
+        for the interpreter lock, cost more than the work: measured with ``make load``, 2.4
+        instead of 4 ms of CPU a request on SQLite, and on PostgreSQL with two workers 3.7
+        instead of 4.6 ms (max latency 4.4 instead of 10.4 s). The transactions of one process
+        thus run one at a time; a row lock held by another process's transaction (another
+        worker, the CLI) is waited for here, at most ``TS_DB_LOCK_TIMEOUT_MS``, then 503."""
+        return work()
 
     def dispose(self) -> None:
         self.engine.dispose()
