@@ -34,12 +34,15 @@ from app.study.study_file import load_study
 PACKAGE_DIR = Path(__file__).resolve().parent
 
 
-def _templates() -> Environment:
+def _templates(settings: Settings) -> Environment:
     return Environment(
         loader=FileSystemLoader(PACKAGE_DIR / "templates"),
         autoescape=select_autoescape(["html"]),
         trim_blocks=True,
         lstrip_blocks=True,
+        # checking every template file's time on each page costs; an edited template shows
+        # without a restart in development only
+        auto_reload=settings.environment == "development",
     )
 
 
@@ -70,7 +73,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.database = database
     app.state.engine = database.engine
     app.state.sessionmaker = database.sessionmaker
-    app.state.templates = _templates()
+    app.state.templates = _templates(settings)
     app.state.contacts = {}
 
     def contact_for(request: Request) -> str:

@@ -16,6 +16,7 @@ from collections.abc import Awaitable, Callable, Iterator
 from typing import Annotated, ParamSpec, TypeVar
 
 from fastapi import Depends, Request
+from sqlalchemy import bindparam, select
 from sqlalchemy.orm import Session
 
 from app.errors import ConflictError, ForbiddenError, NotFoundError
@@ -30,7 +31,7 @@ from app.security import (
 )
 from app.settings import Settings
 from app.storage.db import Database
-from app.storage.models import Participant, utcnow
+from app.storage.models import Participant, Study, table_of, utcnow
 from app.study.catalog import study_definition
 
 P = ParamSpec("P")
@@ -157,18 +158,31 @@ TokenDep = Annotated[ParticipantToken, Depends(participant_token)]
 ApiTokenDep = Annotated[ParticipantToken, Depends(api_token)]
 
 
+_studies = table_of(Study)
+# the participant and its study's digest in one statement, built once (the study's definition
+# then comes from the cache of parsed definitions without a query of its own)
+_PARTICIPANT = (
+    select(Participant, _studies.c.config_sha256)
+    .join(_studies, _studies.c.id == Participant.study_id)
+    .where(Participant.id == bindparam("participant_id"))
+)
+_LOCKED = _PARTICIPANT.with_for_update(of=Participant)  # PostgreSQL: FOR UPDATE OF participants
+
+
 def load_participant(
     session: Session, settings: Settings, token: ParticipantToken, *, lock: bool
 ) -> Participant:
     """The participant behind ``token``; with ``lock`` its row is locked (PostgreSQL) for
     the rest of the caller's write transaction."""
-    participant = session.get(
-        Participant, token.participant_id, with_for_update=True if lock else None
-    )
-    if participant is None:
+    found = session.execute(
+        _LOCKED if lock else _PARTICIPANT, {"participant_id": token.participant_id}
+    ).one_or_none()
+    if found is None:
         raise NotFoundError(
             f"participant {token.participant_id!r} is unknown", slug="unknown-participant"
         )
+    participant: Participant = found[0]
+    digest: str = found[1]
     if not same_hash(participant.browser_nonce_hash, keyed_hash(settings, "nonce", token.nonce)):
         raise ForbiddenError(
             "this session was continued in another browser (the study link was opened "
@@ -176,7 +190,7 @@ def load_participant(
             "other browser, or open your study link again here to continue here",
             slug="session-moved",
         )
-    config = study_definition(session, participant.study_id)
+    config = study_definition(session, participant.study_id, digest)
     if is_abandoned(participant, config, utcnow()):
         raise session_expired(config)
     return participant

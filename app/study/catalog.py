@@ -80,15 +80,17 @@ def get_study(session: Session, study_id: str) -> tuple[Study, StudyConfig]:
     return study, study_config(study)
 
 
-def study_definition(session: Session, study_id: str) -> StudyConfig:
+def study_definition(session: Session, study_id: str, digest: str | None = None) -> StudyConfig:
     """The definition of study ``study_id`` (:class:`NotFoundError` if there is none): one
-    small query per session for its digest, parsed only for a digest not seen before."""
+    small query per session for its digest (none when the caller read ``digest``, the
+    study's ``config_sha256``, in this session), parsed only for a digest not seen before."""
     loaded: dict[str, StudyConfig] = session.info.setdefault(_DEFINITIONS, {})
     config = loaded.get(study_id)
     if config is not None:
         return config
     connection = session.connection()
-    digest = connection.execute(_DIGEST, {"study_id": study_id}).scalar_one_or_none()
+    if digest is None:
+        digest = connection.execute(_DIGEST, {"study_id": study_id}).scalar_one_or_none()
     if digest is None:
         raise NotFoundError(f"there is no study {study_id!r}", slug="unknown-study")
     config = _parsed(
