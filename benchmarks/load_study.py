@@ -4,8 +4,9 @@ Starts its own server (``transition-study run`` on a fresh SQLite file in a temp
 directory, or with ``--pg`` on a throw-away PostgreSQL cluster; ``--workers N`` on PostgreSQL),
 sends ``--participants`` scripted participants through the whole flow
 (``tests/scripted_participants.py``) and prints participants finished, requests, errors by
-kind, latency percentiles, throughput, the final group sizes and a check of the database
-against what the server acknowledged.
+kind, latency percentiles, throughput, the CPU time per request of the server (its process
+and workers, from /proc) and of the load client, the final group sizes and a check of the
+database against what the server acknowledged.
 
 Modes:
   stress    all participants at once, no pauses;
