@@ -178,8 +178,9 @@ class Database:
         for the interpreter lock, cost more than the work: measured with ``make load``, 2.4
         instead of 4 ms of CPU a request on SQLite, and on PostgreSQL with two workers 3.7
         instead of 4.6 ms (max latency 4.4 instead of 10.4 s). The transactions of one process
-        thus run one at a time; a row lock held by another process's transaction (another
-        worker, the CLI) is waited for here, at most ``TS_DB_LOCK_TIMEOUT_MS``, then 503."""
+        thus run one at a time; a lock held by another process's transaction (another worker,
+        the CLI) or by an experimenter page's thread is waited for here, at most the lock or
+        statement timeout, then 503."""
         return work()
 
     def dispose(self) -> None:
