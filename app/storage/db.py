@@ -17,13 +17,16 @@ timeouts raise, and the app answers 503 with ``Retry-After`` (:mod:`app.errors`)
 
 from __future__ import annotations
 
+import sqlite3
 import threading
 from collections import deque
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 from typing import Any, TypeVar
 
+from anyio import to_thread
 from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import DeclarativeBase, Session, sessionmaker
@@ -32,8 +35,17 @@ from app.errors import ServiceBusyError
 from app.settings import Settings
 
 T = TypeVar("T")
+# set while :meth:`Database.run` runs a request's work on the event loop (SQLite)
+_ON_LOOP: ContextVar[bool] = ContextVar("ts_db_on_loop", default=False)
+_COMMITTED_ON_LOOP: ContextVar[bool] = ContextVar("ts_db_committed_on_loop", default=False)
 READ_ONLY = "ts_read_only"  # execution option: a SQLite transaction without the write lock
 POOL_MARGIN = 4  # connections beyond the thread pool (lifespan, event-loop work)
+
+
+class LockTakenOnLoop(Exception):
+    """A write on the event loop found SQLite's write lock taken (by another process, or by a
+    session of this one that needs the loop to finish): :meth:`Database.run` runs the request
+    again in a thread, where waiting for the lock blocks nobody."""
 
 
 class Base(DeclarativeBase):
@@ -82,7 +94,18 @@ def make_engine(settings: Settings) -> Engine:
     @event.listens_for(engine, "begin")
     def _on_begin(connection: Any) -> None:
         read_only = connection.get_execution_options().get(READ_ONLY, False)
-        connection.exec_driver_sql("BEGIN" if read_only else "BEGIN IMMEDIATE")
+        if read_only or not _ON_LOOP.get():
+            connection.exec_driver_sql("BEGIN" if read_only else "BEGIN IMMEDIATE")
+            return
+        # on the event loop: never wait for the lock (its holder may need the loop to let go)
+        raw = connection.connection.driver_connection
+        raw.execute("PRAGMA busy_timeout=0")
+        try:
+            raw.execute("BEGIN IMMEDIATE")
+        except sqlite3.OperationalError as exc:
+            raise LockTakenOnLoop() from exc
+        finally:
+            raw.execute(f"PRAGMA busy_timeout={int(busy_ms)}")
 
     return engine
 
@@ -159,12 +182,17 @@ class Database:
         PostgreSQL: a plain transaction; rows are locked as the code asks
         (``SELECT ... FOR UPDATE``), each wait bounded by ``lock_timeout``.
         """
-        if self.is_sqlite and not self._writer.acquire(self._writer_wait_s):
+        on_loop = self.is_sqlite and _ON_LOOP.get()
+        if on_loop and not self._writer.acquire(0):
+            raise LockTakenOnLoop()  # a thread of this process is writing: wait in a thread
+        if self.is_sqlite and not on_loop and not self._writer.acquire(self._writer_wait_s):
             raise ServiceBusyError("the database is busy; please try again in a moment")
         try:
             with self.sessionmaker() as session:
                 yield session
                 session.commit()
+            if on_loop:
+                _COMMITTED_ON_LOOP.set(True)
         finally:
             if self.is_sqlite:
                 self._writer.release()
@@ -178,10 +206,30 @@ class Database:
         for the interpreter lock, cost more than the work: measured with ``make load``, 2.4
         instead of 4 ms of CPU a request on SQLite, and on PostgreSQL with two workers 3.7
         instead of 4.6 ms (max latency 4.4 instead of 10.4 s). The transactions of one process
-        thus run one at a time; a lock held by another process's transaction (another worker,
-        the CLI) or by an experimenter page's thread is waited for here, at most the lock or
-        statement timeout, then 503."""
-        return work()
+        thus run one at a time.
+
+        SQLite: a write never waits for the lock on the loop: when another process, or a
+        session of this process (an experimenter page's, which needs the loop to send its
+        response before it closes), holds it, :class:`LockTakenOnLoop` sends the whole request
+        to a thread, where it waits as long as the lock timeout allows. (Only when none of its
+        writes had committed yet; otherwise 503 and the page retries with the same key.)
+        PostgreSQL: a row lock held by another process is waited for here, at most the lock
+        timeout, then 503; experimenter sessions hold no row locks once they committed."""
+        if not self.is_sqlite:
+            return work()
+        on_loop = _ON_LOOP.set(True)
+        committed = _COMMITTED_ON_LOOP.set(False)
+        try:
+            return work()
+        except LockTakenOnLoop:
+            if _COMMITTED_ON_LOOP.get():
+                raise ServiceBusyError(
+                    "the database is busy; please try again in a moment"
+                ) from None
+        finally:
+            _ON_LOOP.reset(on_loop)
+            _COMMITTED_ON_LOOP.reset(committed)
+        return await to_thread.run_sync(work)  # the copied context says: not on the loop
 
     def dispose(self) -> None:
         self.engine.dispose()
