@@ -183,9 +183,9 @@ class Database:
         (``SELECT ... FOR UPDATE``), each wait bounded by ``lock_timeout``.
         """
         on_loop = self.is_sqlite and _ON_LOOP.get()
-        if on_loop and not self._writer.acquire(0):
-            raise LockTakenOnLoop()  # a thread of this process is writing: wait in a thread
-        if self.is_sqlite and not on_loop and not self._writer.acquire(self._writer_wait_s):
+        if self.is_sqlite and not self._writer.acquire(0 if on_loop else self._writer_wait_s):
+            if on_loop:  # a thread of this process is writing: wait for it in a thread
+                raise LockTakenOnLoop()
             raise ServiceBusyError("the database is busy; please try again in a moment")
         try:
             with self.sessionmaker() as session:

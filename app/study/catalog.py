@@ -48,8 +48,7 @@ def study_config(study: Study) -> StudyConfig:
     return _parsed((study.id, study.config_sha256), lambda: json.loads(json.dumps(study.config)))
 
 
-_STUDIES = "ts_studies"  # Session.info keys: what this session has loaded already
-_DEFINITIONS = "ts_definitions"
+_DEFINITIONS = "ts_definitions"  # Session.info keys: what this session has loaded already
 _CLIPS = "ts_clips"
 _studies = table_of(Study)
 _stimuli = table_of(Stimulus)
@@ -65,18 +64,12 @@ _CLIP_ROWS = select(
 def get_study(session: Session, study_id: str) -> tuple[Study, StudyConfig]:
     """The study ``study_id`` and its definition, or :class:`NotFoundError`.
 
-    Loaded once per session (the session holds it: its identity map alone keeps objects only
-    while someone refers to them). The stored JSON columns (definition, manifest) load only
-    when used: the definition comes from the cache of :func:`study_config` for a digest seen
-    before.
+    The stored JSON columns (definition, manifest) load only when used: the definition comes
+    from the cache of :func:`study_config` for a digest seen before.
     """
-    loaded: dict[str, Study] = session.info.setdefault(_STUDIES, {})
-    study = loaded.get(study_id)
-    if study is None or study not in session:
-        study = session.get(Study, study_id, options=[defer(Study.config), defer(Study.manifest)])
-        if study is None:
-            raise NotFoundError(f"there is no study {study_id!r}", slug="unknown-study")
-        loaded[study_id] = study
+    study = session.get(Study, study_id, options=[defer(Study.config), defer(Study.manifest)])
+    if study is None:
+        raise NotFoundError(f"there is no study {study_id!r}", slug="unknown-study")
     return study, study_config(study)
 
 

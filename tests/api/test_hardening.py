@@ -316,6 +316,34 @@ def test_the_run_command_turns_off_uvicorns_own_proxy_headers(
     assert seen["access_log"] is False  # one log line per request costs; --access-log has them
 
 
+@pytest.mark.parametrize(("argv", "logged"), [([], False), (["--access-log"], True)])
+def test_run_logs_each_request_only_with_access_log(
+    monkeypatch: pytest.MonkeyPatch, seeded: Settings, argv: list[str], logged: bool
+) -> None:
+    import uvicorn
+
+    from app.cli import build_parser
+    from app.settings import get_settings
+
+    seen: dict[str, Any] = {}
+    monkeypatch.setattr(uvicorn, "run", lambda *_a, **kw: seen.update(kw))
+    for name, value in (
+        ("TS_DATABASE_URL", seeded.database_url),
+        ("TS_DATA_DIR", str(seeded.data_dir)),
+        ("TS_SECRET_KEY", seeded.secret_key.get_secret_value()),
+        ("TS_ENVIRONMENT", "test"),
+    ):
+        monkeypatch.setenv(name, value)
+    get_settings.cache_clear()
+    try:
+        args = build_parser().parse_args(["run", "--no-seed", "--port", "0", *argv])
+        assert args.handler(args) == 0
+    finally:
+        get_settings.cache_clear()
+    assert seen["access_log"] is logged
+    assert seen["loop"] == "asyncio"  # uvloop starved new connections under a crowd
+
+
 def test_old_throttle_rows_expire(user: Settings) -> None:
     now = utcnow()
     for session in _db(user):
