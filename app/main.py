@@ -59,6 +59,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         try:
             yield
         finally:
+            await database.dispose_async()
             database.dispose()
 
     app = FastAPI(

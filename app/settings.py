@@ -76,6 +76,9 @@ class Settings(BaseSettings):
     db_statement_timeout_ms: int = Field(default=15_000, ge=100, le=600_000)
     db_pool_timeout_s: float = Field(default=10.0, gt=0, le=120)
     thread_pool_size: int = Field(default=40, ge=4, le=400)
+    # PostgreSQL: connections of one process for the participants' requests (asyncpg, on the
+    # event loop); a request waits at most db_pool_timeout_s for one
+    db_loop_connections: int = Field(default=10, ge=1, le=200)
     retry_after_s: int = Field(default=1, ge=1, le=60)
 
     @model_validator(mode="after")

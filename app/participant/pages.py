@@ -12,7 +12,7 @@ from urllib.parse import quote
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from pydantic import ValidationError
-from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import DBAPIError
 from sqlalchemy.exc import TimeoutError as SQLAlchemyTimeoutError
 from sqlalchemy.orm import Session
 
@@ -250,7 +250,7 @@ def _record_activity(db: Database, participant: Participant) -> None:
     try:
         with db.writing() as session:
             touch(session, participant)
-    except (ServiceBusyError, OperationalError, SQLAlchemyTimeoutError) as exc:
+    except (ServiceBusyError, DBAPIError, SQLAlchemyTimeoutError) as exc:
         if not isinstance(exc, ServiceBusyError) and not is_contention(exc):
             raise
         logger.warning("page view of %s not recorded: the database is busy", participant.id)

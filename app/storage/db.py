@@ -7,16 +7,19 @@ and then writes never fails on the lock upgrade), except read-only sessions
 URL alone; its connections get ``lock_timeout`` and ``statement_timeout``.
 
 The request handlers use :class:`Database`: :meth:`~Database.reading` for reads and
-:meth:`~Database.writing` for one short write transaction, each opened and finished within
-one call that awaits nothing (participant requests: :meth:`Database.run`, on the event loop;
-experimenter pages: a thread-pool call), so no transaction ever waits on the event loop or for
-a thread while it holds a lock. On SQLite the writers of a process queue in arrival order
-before ``BEGIN IMMEDIATE`` (:class:`WriterQueue`: waiting threads sleep instead of polling the
-file lock), so the busy timeout only covers other processes (the CLI). Lock waits past the
-timeouts raise, and the app answers 503 with ``Retry-After`` (:mod:`app.errors`)."""
+:meth:`~Database.writing` for one short write transaction. Participant requests run through
+:meth:`Database.run` on the event loop: on SQLite each one's transactions run right there,
+awaiting nothing; on PostgreSQL in a greenlet whose statements go through asyncpg and await
+their round trips, so the loop never stops for the server or for a row lock. The
+experimenter's pages run in the thread pool with psycopg. On SQLite the writers of a process
+queue in arrival order before ``BEGIN IMMEDIATE`` (:class:`WriterQueue`: waiting threads sleep
+instead of polling the file lock), so the busy timeout only covers other processes (the CLI).
+Lock waits past the timeouts raise, and the app answers 503 with ``Retry-After``
+(:mod:`app.errors`)."""
 
 from __future__ import annotations
 
+import asyncio
 import sqlite3
 import threading
 from collections import deque
@@ -28,16 +31,20 @@ from typing import Any, TypeVar
 
 from anyio import to_thread
 from sqlalchemy import Engine, create_engine, event
-from sqlalchemy.engine import make_url
+from sqlalchemy.engine import URL, make_url
+from sqlalchemy.ext.asyncio import AsyncEngine, create_async_engine
 from sqlalchemy.orm import DeclarativeBase, Session, sessionmaker
+from sqlalchemy.util import greenlet_spawn
 
-from app.errors import ServiceBusyError
+from app.errors import AppError, ServiceBusyError
 from app.settings import Settings
 
 T = TypeVar("T")
 # set while :meth:`Database.run` runs a request's work on the event loop (SQLite)
 _ON_LOOP: ContextVar[bool] = ContextVar("ts_db_on_loop", default=False)
 _COMMITTED_ON_LOOP: ContextVar[bool] = ContextVar("ts_db_committed_on_loop", default=False)
+# set while :meth:`Database.run` runs a request's work in a greenlet (PostgreSQL, asyncpg)
+_IN_GREENLET: ContextVar[bool] = ContextVar("ts_db_in_greenlet", default=False)
 READ_ONLY = "ts_read_only"  # execution option: a SQLite transaction without the write lock
 POOL_MARGIN = 4  # connections beyond the thread pool (lifespan, event-loop work)
 
@@ -67,11 +74,7 @@ def make_engine(settings: Settings) -> Engine:
         "pool_timeout": settings.db_pool_timeout_s,
     }
     if url.get_backend_name() != "sqlite":
-        options = (
-            f"-c lock_timeout={settings.db_lock_timeout_ms} "
-            f"-c statement_timeout={settings.db_statement_timeout_ms} "
-            f"-c idle_in_transaction_session_timeout={settings.db_statement_timeout_ms * 4}"
-        )
+        options = " ".join(f"-c {name}={value}" for name, value in _pg_timeouts(settings).items())
         return create_engine(url, pool_pre_ping=True, connect_args={"options": options}, **pool)
     if url.database and url.database != ":memory:":
         Path(url.database).parent.mkdir(parents=True, exist_ok=True)
@@ -108,6 +111,61 @@ def make_engine(settings: Settings) -> Engine:
             raw.execute(f"PRAGMA busy_timeout={int(busy_ms)}")
 
     return engine
+
+
+def _pg_timeouts(settings: Settings) -> dict[str, str]:
+    """Server settings of every PostgreSQL connection [ms]."""
+    return {
+        "lock_timeout": str(settings.db_lock_timeout_ms),
+        "statement_timeout": str(settings.db_statement_timeout_ms),
+        "idle_in_transaction_session_timeout": str(settings.db_statement_timeout_ms * 4),
+    }
+
+
+# libpq's URL parameters (psycopg's) under asyncpg's names; the others asyncpg knows
+_ASYNCPG_PARAMETERS = {"sslmode": "ssl", "connect_timeout": "timeout"}
+_ASYNCPG_KEPT = frozenset(
+    {"host", "port", "user", "password", "passfile", "ssl", "timeout", "target_session_attrs"}
+)
+
+
+def asyncpg_url(url: URL) -> URL:
+    """The same PostgreSQL database for the asyncpg driver (``postgresql+asyncpg``); its
+    ``application_name`` moves to :func:`make_loop_engine`'s server settings. A URL
+    parameter asyncpg has no counterpart for is refused here, at start-up."""
+    query: dict[str, str | tuple[str, ...]] = {}
+    for name, value in url.query.items():
+        if name == "application_name":
+            continue
+        renamed = _ASYNCPG_PARAMETERS.get(name, name)
+        if renamed not in _ASYNCPG_KEPT:
+            known = ", ".join(sorted({*_ASYNCPG_PARAMETERS, *_ASYNCPG_KEPT, "application_name"}))
+            raise AppError(
+                f"TS_DATABASE_URL: the parameter {name!r} is not supported (the participants' "
+                f"requests reach PostgreSQL through asyncpg); supported: {known}"
+            )
+        query[renamed] = value
+    return url.set(drivername="postgresql+asyncpg", query=query)
+
+
+def make_loop_engine(settings: Settings) -> AsyncEngine:
+    """PostgreSQL through asyncpg, for the participants' requests (:meth:`Database.run`).
+
+    No ping at checkout (a round trip per transaction): a connection that the server closed
+    fails its request, which is answered 503 and retried by the page, and the pool then
+    replaces its connections."""
+    url = make_url(settings.database_url)
+    server_settings = _pg_timeouts(settings)
+    name = url.query.get("application_name")
+    if isinstance(name, str):
+        server_settings["application_name"] = name
+    return create_async_engine(
+        asyncpg_url(url),
+        connect_args={"server_settings": server_settings},
+        pool_size=settings.db_loop_connections,
+        max_overflow=0,
+        pool_timeout=settings.db_pool_timeout_s,
+    )
 
 
 def make_sessionmaker(engine: Engine) -> sessionmaker[Session]:
@@ -165,10 +223,25 @@ class Database:
         self._writer = WriterQueue()
         # a turn in the queue is bounded like a statement: waiting in line holds no lock
         self._writer_wait_s = settings.db_statement_timeout_ms / 1000
+        self._settings = settings
+        if not self.is_sqlite:
+            asyncpg_url(self.engine.url)  # a URL asyncpg cannot use fails at start-up
+        self._loop_engine: AsyncEngine | None = None  # made on the loop that uses it
+        self._loop_sessionmaker: sessionmaker[Session] | None = None
+        self._engine_loop: asyncio.AbstractEventLoop | None = None
+        self._admitted = asyncio.Semaphore(settings.db_loop_connections)
 
     @contextmanager
     def reading(self) -> Iterator[Session]:
-        """A read-only session (no lock on SQLite); closed, never committed, on exit."""
+        """A read-only session (no lock on SQLite); closed, never committed, on exit.
+
+        In :meth:`run` on PostgreSQL its statements run without a transaction (autocommit:
+        no BEGIN and ROLLBACK round trips), each seeing what was committed when it began."""
+        if _IN_GREENLET.get():
+            with self._greenlet_session() as session:
+                session.connection(execution_options={"isolation_level": "AUTOCOMMIT"})
+                yield session
+            return
         with self.sessionmaker() as session:
             session.connection(execution_options={READ_ONLY: True})
             yield session
@@ -188,7 +261,7 @@ class Database:
                 raise LockTakenOnLoop()
             raise ServiceBusyError("the database is busy; please try again in a moment")
         try:
-            with self.sessionmaker() as session:
+            with self._greenlet_session() if _IN_GREENLET.get() else self.sessionmaker() as session:
                 yield session
                 session.commit()
             if on_loop:
@@ -198,25 +271,30 @@ class Database:
                 self._writer.release()
 
     async def run(self, work: Callable[[], T]) -> T:
-        """Run ``work`` (its own short transactions, nothing awaited inside) for a request:
-        right here on the event loop.
+        """Run ``work`` (its own short transactions, nothing awaited inside) for a request,
+        on the event loop without a thread hand-off.
 
         A participant request's statements take microseconds (SQLite) or a loopback round
         trip (PostgreSQL), and handing each request to a thread, the threads then contending
         for the interpreter lock, cost more than the work: measured with ``make load``, 2.4
-        instead of 4 ms of CPU a request on SQLite, and on PostgreSQL with two workers 3.7
-        instead of 4.6 ms (max latency 4.4 instead of 10.4 s). The transactions of one process
-        thus run one at a time.
+        instead of 4 ms of CPU a request on SQLite.
 
-        SQLite: a write never waits for the lock on the loop: when another process, or a
+        SQLite: ``work`` runs right here, so one process's participant transactions run one
+        at a time. A write never waits for the lock on the loop: when another process, or a
         session of this process (an experimenter page's, which needs the loop to send its
         response before it closes), holds it, :class:`LockTakenOnLoop` sends the whole request
         to a thread, where it waits as long as the lock timeout allows. (Only when none of its
         writes had committed yet; otherwise 503 and the page retries with the same key.)
-        PostgreSQL: a row lock held by another process is waited for here, at most the lock
-        timeout, then 503; experimenter sessions hold no row locks once they committed."""
+
+        PostgreSQL: ``work`` runs in a greenlet whose sessions use asyncpg
+        (:func:`make_loop_engine`): each round trip to the server awaits on the loop, which
+        serves other requests meanwhile, and a row lock held elsewhere is waited for without
+        stopping the loop (at most the lock timeout, then 503). ``make load`` arrivals 500 over
+        60 s on one process, against psycopg statements inline on the loop in the same
+        minutes: 2.6 instead of 3.9 ms of CPU a request, p99 123 ms instead of 3.9 s. The
+        sessions of one request must not nest: it is admitted for one connection at a time."""
         if not self.is_sqlite:
-            return work()
+            return await self._run_in_greenlet(work)
         on_loop = _ON_LOOP.set(True)
         committed = _COMMITTED_ON_LOOP.set(False)
         try:
@@ -230,6 +308,46 @@ class Database:
             _ON_LOOP.reset(on_loop)
             _COMMITTED_ON_LOOP.reset(committed)
         return await to_thread.run_sync(work)  # the copied context says: not on the loop
+
+    async def _run_in_greenlet(self, work: Callable[[], T]) -> T:
+        loop = asyncio.get_running_loop()
+        if self._loop_engine is None or self._engine_loop is not loop:
+            # asyncpg's connections belong to the loop that made them (a test client may
+            # start another loop): a new loop gets its own pool
+            self._loop_engine = make_loop_engine(self._settings)
+            self._loop_sessionmaker = make_sessionmaker(self._loop_engine.sync_engine)
+            self._admitted = asyncio.Semaphore(self._settings.db_loop_connections)
+            self._engine_loop = loop
+        # one turn per request, in arrival order, for all of its transactions: each then finds
+        # a free connection at once (queueing at the pool for each transaction of a request
+        # made the multi-transaction ones wait several times in line: max 10.7 s at stress 500)
+        admitted = self._admitted
+        if admitted.locked():
+            try:
+                await asyncio.wait_for(admitted.acquire(), self._settings.db_pool_timeout_s)
+            except TimeoutError:
+                raise ServiceBusyError(
+                    "the database is busy; please try again in a moment"
+                ) from None
+        else:
+            await admitted.acquire()
+        in_greenlet = _IN_GREENLET.set(True)  # the greenlet shares this task's context
+        try:
+            result: T = await greenlet_spawn(work)
+        finally:
+            _IN_GREENLET.reset(in_greenlet)
+            admitted.release()
+        return result
+
+    def _greenlet_session(self) -> Session:
+        assert self._loop_sessionmaker is not None, "only inside Database.run"
+        return self._loop_sessionmaker()
+
+    async def dispose_async(self) -> None:
+        """Close the pool of :meth:`run`'s PostgreSQL connections (on the loop they use)."""
+        if self._loop_engine is not None and self._engine_loop is asyncio.get_running_loop():
+            await self._loop_engine.dispose()
+        self._loop_engine = self._loop_sessionmaker = self._engine_loop = None
 
     def dispose(self) -> None:
         self.engine.dispose()
