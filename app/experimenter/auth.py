@@ -27,6 +27,7 @@ from app.experimenter.audit_trail import note_experimenter
 from app.participant.deps import SessionDep, SettingsDep, raw_token
 from app.security import keyed_hash, same_hash
 from app.settings import Settings
+from app.storage.db import READ_ONLY
 from app.storage.models import Experimenter, ExperimenterSession, LoginThrottle, utcnow
 
 SESSION_COOKIE = "ts_experimenter"
@@ -236,23 +237,29 @@ SESSION_TOUCH_EVERY = timedelta(seconds=30)
 def session_for_token(
     session: Session, settings: Settings, token: str, *, now: datetime | None = None
 ) -> tuple[ExperimenterSession, Experimenter] | None:
-    """The live session behind ``token`` (idle timeout slides), or ``None``."""
+    """The live session behind ``token`` (idle timeout slides), or ``None``.
+
+    The look-up reads without SQLite's write lock (the dashboard polls every 2 s while
+    participants write); only a session that expired or whose idle timeout slides is
+    written, in a transaction of its own."""
     now = now or utcnow()
+    session.connection(execution_options={READ_ONLY: True})
     record = session.get(ExperimenterSession, keyed_hash(settings, "experimenter-session", token))
+    user = None if record is None else session.get(Experimenter, record.experimenter_id)
+    session.commit()  # ends the read
     if record is None:
         return None
     if record.expires_at <= now or record.last_seen_at + SESSION_IDLE <= now:
         session.delete(record)
         session.commit()
         return None
-    user = session.get(Experimenter, record.experimenter_id)
     if user is None or user.disabled:
         return None
     if now - record.last_seen_at >= SESSION_TOUCH_EVERY:
         # slide the idle timeout; not on every request (the dashboard polls every 2 s), so
         # reading pages does not queue behind other writers of the SQLite database
         record.last_seen_at = now
-    session.commit()  # ends the transaction; it writes only when the timeout slid
+        session.commit()
     return record, user
 
 

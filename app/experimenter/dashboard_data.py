@@ -78,7 +78,16 @@ def enrolment(session: Session, study_id: str, *, now: datetime | None = None) -
     study, config = get_study(session, study_id)
     now = now or utcnow()
     timeout = timedelta(minutes=config.abandonment_timeout_minutes)
-    people = list(session.scalars(select(Participant).where(Participant.study_id == study_id)))
+    columns = (
+        Participant.id,
+        Participant.group,
+        Participant.status,
+        Participant.last_seen_at,
+        Participant.pilot,
+        Participant.started_at,
+        Participant.completed_at,
+    )  # rows, not objects: polled every 2 s while hundreds take part
+    people = session.execute(select(*columns).where(Participant.study_id == study_id)).all()
     real = [p for p in people if not p.pilot]
     groups: dict[str, dict[str, int]] = {}
     design = config.design()

@@ -7,7 +7,7 @@ import json
 from collections.abc import Iterable
 from datetime import datetime, timedelta
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 from sqlalchemy import ColumnElement, select, true
 from sqlalchemy.orm import Session
@@ -107,7 +107,14 @@ def response_rows(
     return out
 
 
-def reported_status(p: Participant, now: datetime, timeout: timedelta) -> str:
+class HasStatus(Protocol):
+    """A participant, or a row with its ``status`` and ``last_seen_at`` columns."""
+
+    status: str
+    last_seen_at: datetime
+
+
+def reported_status(p: HasStatus, now: datetime, timeout: timedelta) -> str:
     """``completed``, ``in_progress``, ``abandoned`` (idle past the timeout) or ``excluded``."""
     if p.status == "in_progress" and p.last_seen_at < now - timeout:
         return "abandoned"

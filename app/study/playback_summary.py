@@ -78,8 +78,15 @@ def play_summaries(session: Session, participant_ids: Iterable[str]) -> dict[str
         select(PlayStart.participant_id, PlayStart.step).where(PlayStart.participant_id.in_(ids))
     ):
         out[pid].steps.setdefault(key, StepPlays()).starts += 1
-    for pb in session.scalars(
-        select(Playback).where(Playback.participant_id.in_(ids)).order_by(Playback.id)
+    columns = (
+        Playback.participant_id,
+        Playback.step,
+        Playback.frames_drawn,
+        Playback.frames_dropped,
+        Playback.complete,
+    )  # rows, not objects: the dashboard's enrolment poll reads every playback of a study
+    for pb in session.execute(
+        select(*columns).where(Playback.participant_id.in_(ids)).order_by(Playback.id)
     ):
         plays = out[pb.participant_id].steps.setdefault(pb.step, StepPlays())
         plays.records += 1

@@ -7,6 +7,8 @@ from __future__ import annotations
 import csv
 import io
 import json
+import sqlite3
+import time
 import zipfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -17,8 +19,10 @@ from experimenter_support import PASSWORD, Session, add_user, login_form
 from fake_clips import CLIP_FRAMES, fake_stimulus_set
 from fastapi.testclient import TestClient
 from sqlalchemy import func, select
+from sqlalchemy.engine import make_url
 
 from app.cli import main as cli_main
+from app.experimenter import pages
 from app.settings import Settings, get_settings
 from app.storage.db import make_engine, make_sessionmaker
 from app.storage.models import AuditEntry, Participant, Response
@@ -57,6 +61,48 @@ def _complete(
     items = ("quality", "natural", "realistic", "noticeable")
     b.advance_to("done", {item: (seed * 3 + k) % 5 for k, item in enumerate(items)})
     return b
+
+
+def test_the_enrolment_poll_leaves_the_write_lock_free(
+    exp: Session, seeded: Settings, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """While the numbers are counted, another connection takes SQLite's write lock at once:
+    the dashboard polls every 2 s during a launch, and a poll holding the lock would stall
+    every participant's answer meanwhile."""
+    counted = pages.data.enrolment
+    took: list[bool] = []
+
+    def count_then_write(session: Any, study_id: str, **kw: Any) -> dict[str, Any]:
+        numbers = counted(session, study_id, **kw)
+        with sqlite3.connect(str(make_url(seeded.database_url).database), timeout=0) as other:
+            try:
+                other.execute("BEGIN IMMEDIATE")
+                other.rollback()
+                took.append(True)
+            except sqlite3.OperationalError:
+                took.append(False)
+        return numbers
+
+    monkeypatch.setattr(pages.data, "enrolment", count_then_write)
+    assert _enrolment(exp)["study_id"] == "demo"
+    assert took == [True]
+
+
+def test_the_enrolment_poll_is_served_while_another_process_writes(
+    exp: Session, seeded: Settings
+) -> None:
+    """Another connection holds SQLite's write lock (as a participant's answer does, briefly,
+    hundreds of times a second during a launch): the logged-in poll needs no write lock, for
+    the session look-up nor for the numbers, so it answers at once instead of queueing."""
+    path = str(make_url(seeded.database_url).database)
+    with sqlite3.connect(path, isolation_level=None) as other:
+        other.execute("BEGIN IMMEDIATE")
+        started = time.monotonic()
+        resp = exp.get("/api/experimenter/studies/demo/enrolment")
+        elapsed = time.monotonic() - started
+        other.execute("ROLLBACK")
+    assert resp.status_code == 200, resp.text
+    assert elapsed < 2.0, f"the poll waited {elapsed:.1f} s for the write lock"
 
 
 def _db_count(settings: Settings, model: Any, *where: Any) -> int:
