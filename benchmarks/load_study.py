@@ -13,11 +13,15 @@ Modes:
   arrivals  participants spread evenly over ``--over`` seconds, each pausing ``--think``
             seconds (uniform 0.5x-1.5x) before every answer.
 
+With ``--dashboard``, an experimenter logged in on the dashboard polls the study's live
+enrolment every 2 s meanwhile, as its page does (a line of its own: polls, latency, statuses).
+
 Only 127.0.0.1; bounded by ``--participants`` (at most 2000) and ``--time-limit`` seconds.
 
     python benchmarks/load_study.py stress -n 500
     python benchmarks/load_study.py arrivals -n 500 --over 60 --think 1
     python benchmarks/load_study.py stress -n 500 --pg --workers 2
+    python benchmarks/load_study.py arrivals -n 500 --dashboard
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import os
+import re
 import secrets
 import signal
 import socket
@@ -33,10 +38,11 @@ import sys
 import tempfile
 import time
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
+import aiohttp
 import httpx
 import numpy as np
 
@@ -48,6 +54,7 @@ from scripted_participants import (  # noqa: E402
     Outcome,
     Recorder,
     check_database,
+    new_client,
     run_participants,
 )
 
@@ -55,6 +62,9 @@ from app.settings import Settings  # noqa: E402
 
 MAX_PARTICIPANTS = 2000
 STUDY = "demo"
+WATCHER = "load-watcher"  # the experimenter of --dashboard
+POLL_EVERY_S = 2.0  # as the study page's enrolment panel (data-interval-ms)
+_CSRF_FIELD = re.compile(r'name="csrf_token" value="([^"]+)"')
 
 
 def _free_port() -> int:
@@ -99,19 +109,24 @@ def process_tree_cpu_s(pid: int) -> float:
     return total
 
 
-@contextmanager
-def study_server(
-    settings: Settings, workers: int, log: Path
-) -> Iterator[tuple[str, subprocess.Popen[bytes]]]:
-    """``transition-study run`` on a free loopback port; yields its base URL and process."""
-    port = _free_port()
-    env = {
+def server_env(settings: Settings) -> dict[str, str]:
+    """The environment of the server (and of CLI commands on its database)."""
+    return {
         **os.environ,
         "TS_DATABASE_URL": settings.database_url,
         "TS_DATA_DIR": str(settings.data_dir),
         "TS_SECRET_KEY": settings.secret_key.get_secret_value(),
         "TS_ENVIRONMENT": "test",
     }
+
+
+@contextmanager
+def study_server(
+    settings: Settings, workers: int, log: Path
+) -> Iterator[tuple[str, subprocess.Popen[bytes]]]:
+    """``transition-study run`` on a free loopback port; yields its base URL and process."""
+    port = _free_port()
+    env = server_env(settings)
     command = [sys.executable, "-m", "app.cli", "run", "--host", "127.0.0.1", "--port", str(port)]
     if workers > 1:
         command += ["--workers", str(workers)]
@@ -141,8 +156,74 @@ def study_server(
             process.wait(timeout=10)
 
 
-async def drive(args: argparse.Namespace, url: str, recorder: Recorder) -> list[Outcome]:
-    """Run every participant; unfinished ones at the time limit count as not finished."""
+def add_watcher(env: dict[str, str]) -> str:
+    """Create the --dashboard experimenter in the server's database; returns its password."""
+    password = secrets.token_urlsafe(16)
+    subprocess.run(
+        [sys.executable, "-m", "app.cli", "create-user", WATCHER, "--password-stdin"],
+        input=password + "\n",
+        env=env,
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    return password
+
+
+async def watch_dashboard(
+    url: str, password: str, stop: asyncio.Event, polls: Recorder, timeout_s: float
+) -> None:
+    """Log in on the dashboard and poll the study's enrolment every POLL_EVERY_S s until
+    ``stop`` is set; each poll's latency and status go to ``polls``."""
+    async with new_client(url, timeout_s) as client:
+        async with client.get("/dashboard/login") as page:
+            found = _CSRF_FIELD.search(await page.text())
+        if found is None:
+            raise SystemExit("--dashboard: the login page has no CSRF field")
+        form = {"csrf_token": found.group(1), "username": WATCHER, "password": password}
+        async with client.post("/dashboard/login", data=form, allow_redirects=False) as done:
+            if done.status != 303:
+                raise SystemExit(f"--dashboard: login answered {done.status}")
+        while not stop.is_set():
+            started = time.perf_counter()
+            status: int | None = None
+            error: str | None = None
+            try:
+                path = f"/api/experimenter/studies/{STUDY}/enrolment"
+                async with client.get(path) as response:
+                    await response.read()
+                    status = response.status
+                    error = None if status == 200 else f"HTTP {status} on enrolment poll"
+            except (aiohttp.ClientError, TimeoutError) as exc:
+                error = f"{type(exc).__name__} on enrolment poll"
+            polls.record("enrolment poll", time.perf_counter() - started, status, error)
+            with suppress(TimeoutError):
+                await asyncio.wait_for(stop.wait(), POLL_EVERY_S)
+
+
+async def drive(
+    args: argparse.Namespace,
+    url: str,
+    recorder: Recorder,
+    polls: Recorder | None = None,
+    password: str = "",
+) -> list[Outcome]:
+    """Run every participant (and the --dashboard poller meanwhile); unfinished ones at the
+    time limit count as not finished."""
+    stop = asyncio.Event()
+    watcher = None
+    if polls is not None:
+        watcher = asyncio.create_task(watch_dashboard(url, password, stop, polls, args.timeout))
+    try:
+        return await _participants(args, url, recorder)
+    finally:
+        stop.set()
+        if watcher is not None:
+            await watcher
+
+
+async def _participants(args: argparse.Namespace, url: str, recorder: Recorder) -> list[Outcome]:
     arrivals = args.mode == "arrivals"
     return await run_participants(
         url,
@@ -209,6 +290,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=1, help="server processes (PostgreSQL)")
     parser.add_argument("--time-limit", type=float, default=600.0, help="stop after S s")
     parser.add_argument("--timeout", type=float, default=30.0, help="per request, s")
+    parser.add_argument(
+        "--dashboard",
+        action="store_true",
+        help="an experimenter polls the study's live enrolment every 2 s meanwhile",
+    )
     args = parser.parse_args(argv)
     if not 1 <= args.participants <= MAX_PARTICIPANTS:
         parser.error(f"--participants must be 1..{MAX_PARTICIPANTS}")
@@ -227,10 +313,12 @@ def main(argv: list[str] | None = None) -> int:
             log = tmp / "server.log"
             with study_server(settings, args.workers, log) as (url, server):
                 recorder = Recorder()
+                polls = Recorder() if args.dashboard else None
+                password = add_watcher(server_env(settings)) if args.dashboard else ""
                 server_cpu = process_tree_cpu_s(server.pid)
                 client_cpu = time.process_time()
                 started = time.perf_counter()
-                outcomes = asyncio.run(drive(args, url, recorder))
+                outcomes = asyncio.run(drive(args, url, recorder, polls, password))
                 wall = time.perf_counter() - started
                 server_cpu = process_tree_cpu_s(server.pid) - server_cpu
                 client_cpu = time.process_time() - client_cpu
@@ -250,12 +338,22 @@ def main(argv: list[str] | None = None) -> int:
                 f"{check.acknowledged_playbacks} acknowledged playbacks, "
                 f"{check.missing_playbacks} missing -> {'OK' if check.ok else 'FAILED'}"
             )
+            if polls is not None:
+                lat = np.asarray(polls.latencies_s or [0.0])
+                errors = ", ".join(f"{k}: {v}" for k, v in polls.errors.most_common()) or "none"
+                print(
+                    f"dashboard: {polls.requests} enrolment polls, latency [ms] p50 "
+                    f"{_ms(lat, 50)} p99 {_ms(lat, 99)} max {lat.max() * 1000:.0f}; statuses "
+                    f"{dict(sorted(polls.statuses.items()))}; errors: {errors}"
+                )
             tracebacks = log.read_text(errors="replace").count("Traceback")
             print(
                 f"server log: {tracebacks} tracebacks; load average after: "
                 + " ".join(f"{x:.2f}" for x in os.getloadavg())
             )
     ok = check.ok and figures["finished"] == args.participants and figures["5xx"] == 0
+    if polls is not None:
+        ok = ok and polls.requests > 0 and not polls.errors
     return 0 if ok else 1
 
 
