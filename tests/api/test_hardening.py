@@ -285,12 +285,14 @@ def test_a_trusted_proxy_forwards_the_client_address(user: Settings) -> None:
         assert keys == ["alice|203.0.113.9"]
 
 
-def test_the_run_command_turns_off_uvicorns_own_proxy_headers(
+@pytest.fixture
+def uvicorn_run_kwargs(
     monkeypatch: pytest.MonkeyPatch, seeded: Settings
-) -> None:
+) -> Iterator[dict[str, Any]]:
+    """The keyword arguments `transition-study run` passes to ``uvicorn.run`` (not started),
+    with the environment pointing at the seeded database."""
     import uvicorn
 
-    from app.commands import run as run_command
     from app.settings import get_settings
 
     seen: dict[str, Any] = {}
@@ -304,42 +306,36 @@ def test_the_run_command_turns_off_uvicorns_own_proxy_headers(
         monkeypatch.setenv(name, value)
     get_settings.cache_clear()
     try:
-        args = type(
-            "Args",
-            (),
-            {"host": "127.0.0.1", "port": 0, "no_seed": True, "workers": 1, "access_log": False},
-        )()
-        assert run_command.run(args) == 0  # type: ignore[arg-type]
+        yield seen
     finally:
         get_settings.cache_clear()
+
+
+def test_the_run_command_turns_off_uvicorns_own_proxy_headers(
+    uvicorn_run_kwargs: dict[str, Any],
+) -> None:
+    from app.commands import run as run_command
+
+    args = type(
+        "Args",
+        (),
+        {"host": "127.0.0.1", "port": 0, "no_seed": True, "workers": 1, "access_log": False},
+    )()
+    assert run_command.run(args) == 0  # type: ignore[arg-type]
+    seen = uvicorn_run_kwargs
     assert seen["proxy_headers"] is False
     assert seen["access_log"] is False  # one log line per request costs; --access-log has them
 
 
 @pytest.mark.parametrize(("argv", "logged"), [([], False), (["--access-log"], True)])
 def test_run_logs_each_request_only_with_access_log(
-    monkeypatch: pytest.MonkeyPatch, seeded: Settings, argv: list[str], logged: bool
+    uvicorn_run_kwargs: dict[str, Any], argv: list[str], logged: bool
 ) -> None:
-    import uvicorn
-
     from app.cli import build_parser
-    from app.settings import get_settings
 
-    seen: dict[str, Any] = {}
-    monkeypatch.setattr(uvicorn, "run", lambda *_a, **kw: seen.update(kw))
-    for name, value in (
-        ("TS_DATABASE_URL", seeded.database_url),
-        ("TS_DATA_DIR", str(seeded.data_dir)),
-        ("TS_SECRET_KEY", seeded.secret_key.get_secret_value()),
-        ("TS_ENVIRONMENT", "test"),
-    ):
-        monkeypatch.setenv(name, value)
-    get_settings.cache_clear()
-    try:
-        args = build_parser().parse_args(["run", "--no-seed", "--port", "0", *argv])
-        assert args.handler(args) == 0
-    finally:
-        get_settings.cache_clear()
+    args = build_parser().parse_args(["run", "--no-seed", "--port", "0", *argv])
+    assert args.handler(args) == 0
+    seen = uvicorn_run_kwargs
     assert seen["access_log"] is logged
     assert seen["loop"] == "asyncio"  # uvloop starved new connections under a crowd
 

@@ -3,11 +3,14 @@ through asyncpg (:func:`app.storage.db.asyncpg_url`)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 from sqlalchemy.engine import make_url
 
 from app.errors import AppError
-from app.storage.db import asyncpg_url
+from app.settings import Settings
+from app.storage.db import Database, asyncpg_url
 
 
 def test_the_same_server_and_database_under_asyncpg() -> None:
@@ -35,3 +38,15 @@ def test_libpq_parameters_get_asyncpg_names() -> None:
 def test_a_parameter_asyncpg_lacks_is_refused_with_its_name() -> None:
     with pytest.raises(AppError, match="'gssencmode' is not supported"):
         asyncpg_url(make_url("postgresql+psycopg://u@h/d?gssencmode=disable"))
+
+
+def test_the_server_refuses_such_a_url_at_start_up(tmp_path: Path) -> None:
+    """``Database`` (made by ``create_app``, before any request) checks the URL; psycopg's
+    engine connects lazily, so no server is needed to see it refused."""
+    settings = Settings(
+        database_url="postgresql+psycopg://u@127.0.0.1:1/d?gssencmode=disable",
+        data_dir=tmp_path,
+        environment="test",
+    )
+    with pytest.raises(AppError, match="'gssencmode' is not supported"):
+        Database(settings)
